@@ -1,0 +1,12 @@
+# Defaults of the mock gripper node (ros2 run scope_ros mock_gripper --ros-args --params-file ...).
+mock_gripper:
+  ros__parameters:
+    initial_shape: QSW        # benchmark shape the cable starts in
+    initial_placement: start  # start (mirrored in y), target (+0.1 m in x) or none
+    initial_points: [0.0]     # flat x0, y0, x1, y1, ... (m); [0.0] = use initial_shape
+    num_points: 20            # nodes of the benchmark shape
+    max_speed: 0.2            # m/s, per gripper
+    publish_rate: 20.0        # Hz of the simulation and of current_shape
+    frame_id: world
+    plane_z: 0.0              # m
+    cable_model: ideal        # ideal: the cable takes the planned shape

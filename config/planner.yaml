@@ -1,0 +1,11 @@
+# Defaults of the SCOPE planner node (ros2 run scope_ros planner --ros-args --params-file ...).
+scope_planner:
+  ros__parameters:
+    num_points: 20          # N: nodes per shape; inputs are resampled to it
+    num_steps: 20           # T: shapes per plan, start and target included
+    step_duration: 0.5      # s between planned shapes and streamed waypoints
+    w_smooth: 1.0           # w1: smoothness weight
+    w_guide: 0.1            # w2: guide weight (the paper advises w1 >> w2)
+    length_tolerance: 0.01  # m: largest target-length difference accepted
+    guide: linear           # guide trajectory of the interior nodes
+    solver_time_limit: 0.0  # s per plan; 0 = no limit

@@ -1,0 +1,6 @@
+"""x."""
+
+
+def main():
+    """Run."""
+    print("hi")

@@ -1,0 +1,146 @@
+"""The mock gripper's simulation: two grippers following waypoints at a bounded speed, a cable.
+
+Waypoints are matched to the planned step they belong to by their stamp (the planner stamps
+waypoint k with ``plan stamp + time_from_start[k]``), so the cable's progress along the plan is
+known even when the grippers do not move between two steps. Nothing here imports ROS.
+"""
+
+import collections
+
+import numpy as np
+
+from scope_ros.cable_model import CABLE_MODELS, GripperPose
+
+SIDES = ('left_gripper', 'right_gripper')
+
+
+def shape_at(trajectory, progress):
+    """Interpolate a trajectory (T, N, d) at a fractional step ``progress`` in [0, T-1]."""
+    last = trajectory.shape[0] - 1
+    progress = float(np.clip(progress, 0.0, last))
+    k = min(int(np.floor(progress)), last - 1)
+    s = progress - k
+    return (1.0 - s) * trajectory[k] + s * trajectory[k + 1]
+
+
+class _Target:
+    """A gripper's current waypoint: where it moves from and to, and the steps they are at."""
+
+    def __init__(self, origin, position, yaw, step, origin_progress):
+        self.origin = np.array(origin, dtype=float)
+        self.position = np.array(position, dtype=float)
+        self.yaw = float(yaw)
+        self.step = step
+        self.origin_progress = origin_progress
+        self.distance = float(np.linalg.norm(self.position - self.origin))
+
+
+class MockGripper:
+    """Two grippers holding a cable's ends, following streamed waypoints.
+
+    Parameters
+    ----------
+    shape : array_like, shape (N, d)
+        The cable's initial shape.
+    max_speed : float
+        Largest speed (m/s) of each gripper.
+    cable_model : str
+        A name in :data:`scope_ros.cable_model.CABLE_MODELS`.
+
+    """
+
+    def __init__(self, shape, max_speed, cable_model='ideal'):
+        if cable_model not in CABLE_MODELS:
+            raise ValueError(f'unknown cable_model {cable_model!r}; known: '
+                             f'{", ".join(CABLE_MODELS)}')
+        if max_speed <= 0.0:
+            raise ValueError(f'max_speed must be positive, got {max_speed}')
+        shape = np.array(shape, dtype=float)
+        self.model = CABLE_MODELS[cable_model](shape)
+        self.max_speed = float(max_speed)
+        seg = np.diff(shape, axis=0)
+        self.poses = {
+            SIDES[0]: GripperPose(shape[0].copy(), float(np.arctan2(seg[0, 1], seg[0, 0]))),
+            SIDES[1]: GripperPose(shape[-1].copy(), float(np.arctan2(seg[-1, 1], seg[-1, 0])))}
+        self.trajectory = None
+        self.progress = 0.0
+        self._plan_stamp = None
+        self._due = None
+        self._pending = {side: collections.deque() for side in SIDES}
+        self._targets = dict.fromkeys(SIDES)
+
+    @property
+    def shape(self):
+        """The cable's current shape, numpy.ndarray of shape (N, d)."""
+        return self.model.shape
+
+    def set_plan(self, trajectory, stamp_ns, times_from_start):
+        """Follow a new plan (T, N, d) stamped ``stamp_ns``, step t due at times_from_start[t] s."""
+        trajectory = np.asarray(trajectory, dtype=float)
+        if trajectory.shape[1:] != self.shape.shape:
+            raise ValueError(f'plan of shapes {trajectory.shape[1:]} does not match the cable '
+                             f'{self.shape.shape}')
+        self.trajectory = trajectory
+        self._plan_stamp = int(stamp_ns)
+        self._due = int(stamp_ns) + np.round(np.asarray(times_from_start) * 1e9).astype(np.int64)
+        self.progress = 0.0
+        self._targets = dict.fromkeys(SIDES)
+
+    def add_waypoint(self, side, position, yaw, stamp_ns):
+        """Queue a waypoint for one gripper; it is followed once its plan is known."""
+        self._pending[side].append((np.array(position, dtype=float), float(yaw), int(stamp_ns)))
+
+    def _step_of(self, stamp_ns):
+        """The plan step a waypoint stamp is due at; -1 for an older plan, None if unknown."""
+        if self._plan_stamp is None:
+            return None
+        if stamp_ns < self._plan_stamp:
+            return -1
+        k = int(np.argmin(np.abs(self._due - stamp_ns)))
+        tolerance = 0.5 * (np.min(np.diff(self._due)) if len(self._due) > 1 else 1)
+        return k if abs(int(self._due[k]) - stamp_ns) <= tolerance else None
+
+    def _take_waypoints(self, side):
+        queue = self._pending[side]
+        newest = None
+        while queue:
+            step = self._step_of(queue[0][2])
+            if step is None:
+                break           # for a plan not received yet: keep it
+            position, yaw, _ = queue.popleft()
+            if step >= 0:
+                newest = (position, yaw, step)
+        if newest is not None:
+            position, yaw, step = newest
+            self._targets[side] = _Target(self.poses[side].position, position, yaw, step,
+                                          self.progress)
+
+    def advance(self, dt):
+        """Move the grippers for ``dt`` seconds and update the cable; return its shape (N, d)."""
+        reach = self.max_speed * float(dt)
+        side_progress = []
+        for side in SIDES:
+            self._take_waypoints(side)
+            target = self._targets[side]
+            if target is None:
+                side_progress.append(self.progress)
+                continue
+            pose = self.poses[side]
+            offset = target.position - pose.position
+            remaining = float(np.linalg.norm(offset))
+            if remaining <= reach:
+                pose.position = target.position.copy()
+                remaining = 0.0
+            else:
+                pose.position = pose.position + offset * (reach / remaining)
+                remaining -= reach
+            done = 1.0 if target.distance <= 1e-12 else 1.0 - remaining / target.distance
+            if done >= 1.0:
+                pose.yaw = target.yaw
+            side_progress.append(
+                target.origin_progress + (target.step - target.origin_progress) * done)
+        planned = None
+        if self.trajectory is not None:
+            self.progress = max(self.progress, min(side_progress))
+            planned = shape_at(self.trajectory, self.progress)
+        return self.model.update(self.poses[SIDES[0]], self.poses[SIDES[1]], planned)

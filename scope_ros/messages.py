@@ -1,0 +1,176 @@
+"""Conversions between numpy shapes and ROS messages (no rclpy: messages only).
+
+Shapes are (N, d) arrays and trajectories (T, N, d); in 2D the messages carry ``plane_z`` as z.
+Orientations are yaw-only quaternions (rotation about z).
+"""
+
+import math
+
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, Vector3
+from nav_msgs.msg import Path
+import numpy as np
+from std_msgs.msg import ColorRGBA
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from scope_ros import shapes
+
+NANOSECONDS = 1_000_000_000
+LEFT_GRIPPER = 'left_gripper'
+RIGHT_GRIPPER = 'right_gripper'
+
+
+def yaw_to_quaternion(yaw):
+    """Return the quaternion of a rotation by ``yaw`` (rad) about z."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def quaternion_to_yaw(q):
+    """Return the yaw (rad) of a quaternion's rotation, its rotation about z."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def to_duration(seconds):
+    """Return a builtin_interfaces/Duration of ``seconds``."""
+    nanoseconds = int(round(seconds * NANOSECONDS))
+    return Duration(sec=nanoseconds // NANOSECONDS, nanosec=nanoseconds % NANOSECONDS)
+
+
+def duration_seconds(duration):
+    """Return a builtin_interfaces/Duration in seconds."""
+    return duration.sec + duration.nanosec / NANOSECONDS
+
+
+def time_from_nanoseconds(nanoseconds):
+    """Return a builtin_interfaces/Time at ``nanoseconds``."""
+    nanoseconds = int(nanoseconds)
+    return Time(sec=nanoseconds // NANOSECONDS, nanosec=nanoseconds % NANOSECONDS)
+
+
+def time_nanoseconds(stamp):
+    """Return a builtin_interfaces/Time in nanoseconds."""
+    return stamp.sec * NANOSECONDS + stamp.nanosec
+
+
+def path_to_points(path):
+    """Return the positions of a nav_msgs/Path as an (M, 3) array."""
+    return np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                     for p in path.poses], dtype=float).reshape(-1, 3)
+
+
+def _xyz(point, plane_z):
+    return (float(point[0]), float(point[1]),
+            float(point[2]) if len(point) > 2 else float(plane_z))
+
+
+def shape_to_path(shape, header, plane_z=0.0):
+    """Return a nav_msgs/Path through a shape (N, d); poses face along the cable's tangent."""
+    yaws = _tangent_yaws(shape)
+    path = Path(header=header)
+    for point, yaw in zip(shape, yaws):
+        x, y, z = _xyz(point, plane_z)
+        pose = PoseStamped(header=header)
+        pose.pose = Pose(position=Point(x=x, y=y, z=z), orientation=yaw_to_quaternion(yaw))
+        path.poses.append(pose)
+    return path
+
+
+def _tangent_yaws(shape):
+    tangent = shapes.tangents(shape)
+    return np.arctan2(tangent[:, 1], tangent[:, 0])
+
+
+def _transform(point, yaw, plane_z):
+    x, y, z = _xyz(point, plane_z)
+    return Transform(translation=Vector3(x=x, y=y, z=z), rotation=yaw_to_quaternion(yaw))
+
+
+def node_joint_names(num_points):
+    """Joint names of the cable's nodes in a planned trajectory: node_0 .. node_{N-1}."""
+    return [f'node_{i}' for i in range(num_points)]
+
+
+def trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
+    """Return the whole plan (T, N, d) as a MultiDOFJointTrajectory, one joint per node.
+
+    Point t holds every node's position (orientation: the cable's tangent) and
+    ``time_from_start = t * step_duration``.
+    """
+    msg = MultiDOFJointTrajectory(header=header,
+                                  joint_names=node_joint_names(trajectory.shape[1]))
+    for t, shape in enumerate(trajectory):
+        yaws = _tangent_yaws(shape)
+        msg.points.append(MultiDOFJointTrajectoryPoint(
+            transforms=[_transform(p, yaw, plane_z) for p, yaw in zip(shape, yaws)],
+            time_from_start=to_duration(t * step_duration)))
+    return msg
+
+
+def trajectory_from_msg(msg, dimension=2):
+    """Return the shapes (T, N, d) and times (T,) of a planned-trajectory message."""
+    trajectory = np.array(
+        [[[tf.translation.x, tf.translation.y, tf.translation.z][:dimension]
+          for tf in point.transforms] for point in msg.points], dtype=float)
+    times = np.array([duration_seconds(p.time_from_start) for p in msg.points])
+    return trajectory, times
+
+
+def gripper_poses(trajectory):
+    """Return the two grippers' planned poses: positions (T, 2, d) and yaws (T, 2).
+
+    The left gripper holds node 0 and the right gripper node N-1; each yaw is its end segment's
+    direction, pointing from node 0 towards node N-1.
+    """
+    positions = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
+    left_yaw, right_yaw = shapes.end_yaws(trajectory)
+    return positions, np.stack([left_yaw, right_yaw], axis=1)
+
+
+def gripper_trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
+    """Return the grippers' plan as a MultiDOFJointTrajectory: left_gripper, right_gripper."""
+    positions, yaws = gripper_poses(trajectory)
+    msg = MultiDOFJointTrajectory(header=header, joint_names=[LEFT_GRIPPER, RIGHT_GRIPPER])
+    for t in range(trajectory.shape[0]):
+        msg.points.append(MultiDOFJointTrajectoryPoint(
+            transforms=[_transform(positions[t, j], yaws[t, j], plane_z) for j in range(2)],
+            time_from_start=to_duration(t * step_duration)))
+    return msg
+
+
+def waypoint_msg(position, yaw, header, plane_z=0.0):
+    """Return one gripper waypoint as a PoseStamped."""
+    x, y, z = _xyz(position, plane_z)
+    msg = PoseStamped(header=header)
+    msg.pose = Pose(position=Point(x=x, y=y, z=z), orientation=yaw_to_quaternion(yaw))
+    return msg
+
+
+def shapes_to_markers(trajectory, header, plane_z=0.0, namespace='scope_plan'):
+    """Return a MarkerArray with one LINE_STRIP per planned shape, red (start) to blue (target).
+
+    The first marker is a DELETEALL so that a shorter plan leaves no stale strips in RViz.
+    """
+    markers = MarkerArray(markers=[Marker(header=header, ns=namespace,
+                                          action=Marker.DELETEALL)])
+    last = max(trajectory.shape[0] - 1, 1)
+    for t, shape in enumerate(trajectory):
+        s = t / last
+        marker = Marker(header=header, ns=namespace, id=t, type=Marker.LINE_STRIP,
+                        action=Marker.ADD)
+        marker.pose.orientation.w = 1.0
+        marker.scale.x = 0.004
+        marker.color = ColorRGBA(r=1.0 - s, g=0.2, b=s, a=1.0)
+        marker.points = [Point(x=x, y=y, z=z) for x, y, z in
+                         (_xyz(p, plane_z) for p in shape)]
+        markers.markers.append(marker)
+    return markers
+
+
+def diagnostic_status(name, ok, message, values=(), hardware_id=''):
+    """Return a DiagnosticStatus: level OK or ERROR, with key-value pairs."""
+    return DiagnosticStatus(
+        level=DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR, name=name,
+        message=message, hardware_id=hardware_id,
+        values=[KeyValue(key=str(k), value=str(v)) for k, v in values])

@@ -1,0 +1,112 @@
+"""The mock gripper (``ros2 run scope_ros mock_gripper``): a simulated two-gripper robot.
+
+Holds a cable, follows the planner's streamed waypoints at a bounded speed, and publishes the
+cable's shape on ``current_shape`` at a fixed rate, closing the loop with the planner.
+"""
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from scope_ros import messages, request, tasks
+from scope_ros.cable_model import CABLE_MODELS
+from scope_ros.gripper_sim import MockGripper, SIDES
+from scope_ros.node_parameters import declare, Spec
+from scope_ros.planner_node import LATCHED, RELIABLE
+
+NODE_NAME = 'mock_gripper'
+
+PARAMETERS = (
+    Spec('initial_shape', 'QSW', 'benchmark shape the cable starts in (ignored if '
+         'initial_points is set)', choices=tasks.SHAPE_NAMES),
+    Spec('initial_placement', 'start', "placement of the benchmark shape: 'start' (mirrored "
+         "in y), 'target' (shifted +0.1 m in x) or 'none'",
+         choices=('start', 'target', 'none')),
+    Spec('initial_points', [0.0], 'initial shape as a flat list x0, y0, x1, y1, ... '
+         '(m); [0.0] = use initial_shape'),
+    Spec('num_points', 20, 'nodes of the benchmark shape', 3, 500),
+    Spec('max_speed', 0.2, 'largest gripper speed (m/s)', 1e-4, 10.0),
+    Spec('publish_rate', 20.0, 'rate (Hz) of the simulation and of current_shape', 0.1, 1000.0),
+    Spec('frame_id', 'world', 'frame of the published current_shape'),
+    Spec('plane_z', 0.0, 'z (m) of the plane the cable lies in', -100.0, 100.0),
+    Spec('cable_model', 'ideal', 'how the cable follows the grippers',
+         choices=tuple(CABLE_MODELS)),
+)
+
+
+def initial_shape(initial_points, name, placement, num_points):
+    """Return the cable's initial shape (N, 2) from the node's parameters."""
+    if len(initial_points) > 1:
+        return request.points_from_flat(initial_points, 2, 'initial_points')
+    return tasks.benchmark_shape(name, num_points, placement)
+
+
+class MockGripperNode(Node):
+    """Simulates two grippers and the cable they hold; publishes ``current_shape``."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare(self, PARAMETERS)
+        shape = initial_shape(values['initial_points'], values['initial_shape'],
+                              values['initial_placement'], values['num_points'])
+        self.sim = MockGripper(shape, values['max_speed'], values['cable_model'])
+        self.shape_pub = self.create_publisher(Path, 'current_shape', RELIABLE)
+        self.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', self._on_plan,
+                                 LATCHED)
+        for side in SIDES:
+            self.create_subscription(
+                PoseStamped, f'{side}/waypoint',
+                lambda msg, side=side: self._on_waypoint(side, msg),
+                QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self._last_tick = self.get_clock().now()
+        self.timer = self.create_timer(1.0 / values['publish_rate'], self._tick)
+        self.get_logger().info(
+            f'mock gripper holding a {shape.shape[0]}-node cable, model '
+            f'{values["cable_model"]}, max speed {values["max_speed"]} m/s')
+
+    def _on_plan(self, msg):
+        trajectory, times = messages.trajectory_from_msg(msg, self.sim.shape.shape[1])
+        try:
+            self.sim.set_plan(trajectory, messages.time_nanoseconds(msg.header.stamp), times)
+        except ValueError as error:
+            self.get_logger().error(f'plan ignored: {error}')
+
+    def _on_waypoint(self, side, msg):
+        position = [msg.pose.position.x, msg.pose.position.y, msg.pose.position.z]
+        self.sim.add_waypoint(side, position[:self.sim.shape.shape[1]],
+                              messages.quaternion_to_yaw(msg.pose.orientation),
+                              messages.time_nanoseconds(msg.header.stamp))
+
+    def _tick(self):
+        now = self.get_clock().now()
+        dt = (now - self._last_tick).nanoseconds * 1e-9
+        self._last_tick = now
+        shape = self.sim.advance(max(dt, 0.0))
+        header = Header(frame_id=self.get_parameter('frame_id').value, stamp=now.to_msg())
+        self.shape_pub.publish(
+            messages.shape_to_path(shape, header, self.get_parameter('plane_z').value))
+
+
+def main(args=None):
+    """Run the mock gripper until shut down."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MockGripperNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,102 @@
+"""Declaring a node's parameters from one table: description, range, choices, validation.
+
+Each node lists its parameters as :class:`Spec` rows; :func:`declare` declares them with
+descriptors (so ``ros2 param describe`` shows the description and range, and the parameter
+service refuses out-of-range values) and installs a callback that refuses values outside a
+row's choices or failing the node's own cross-parameter check, with the reason.
+"""
+
+import dataclasses
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """One parameter: name, default, description, and optional range or choices."""
+
+    name: str
+    default: object
+    description: str
+    low: object = None
+    high: object = None
+    choices: tuple = ()
+
+    def descriptor(self):
+        """Return the ParameterDescriptor holding this row's description and range."""
+        descriptor = ParameterDescriptor(name=self.name, description=self.description)
+        if self.choices:
+            descriptor.additional_constraints = 'one of: ' + ', '.join(map(str, self.choices))
+        if self.low is not None:
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                descriptor.integer_range = [
+                    IntegerRange(from_value=self.low, to_value=self.high, step=1)]
+            else:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(self.low), to_value=float(self.high), step=0.0)]
+        return descriptor
+
+    def check(self, value):
+        """Return the reason ``value`` is refused, or None if it is acceptable."""
+        if self.choices and value not in self.choices:
+            return (f'{self.name} must be one of {", ".join(map(str, self.choices))}; '
+                    f'got {value!r}')
+        return None
+
+
+def declare(node, specs, cross_check=None):
+    """Declare ``specs`` on ``node`` and refuse invalid updates with a reason.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    specs : sequence of Spec
+    cross_check : callable, optional
+        ``cross_check(values) -> reason or None`` on the dict of all values as they would be
+        after an update; a non-None reason refuses the update.
+
+    Returns
+    -------
+    dict
+        The declared values by name.
+
+    Raises
+    ------
+    ValueError
+        If a starting value (e.g. from a params file) is refused.
+
+    """
+    by_name = {spec.name: spec for spec in specs}
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+
+    def current():
+        return {name: node.get_parameter(name).value for name in by_name}
+
+    def refusal(updates):
+        merged = current()
+        merged.update(updates)
+        for name, value in updates.items():
+            reason = by_name[name].check(value) if name in by_name else None
+            if reason:
+                return reason
+        return cross_check(merged) if cross_check else None
+
+    values = current()
+    reason = refusal(values)
+    if reason:
+        raise ValueError(f'invalid parameters: {reason}')
+
+    def on_set(parameters):
+        updates = {p.name: p.value for p in parameters}
+        reason = refusal(updates)
+        if reason:
+            node.get_logger().warning(f'parameter update refused: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values

@@ -1,0 +1,301 @@
+"""SCOPE: the convex shape-trajectory problem of the paper, compiled once and re-solved.
+
+.. math::
+
+    \\min_p \\; w_1 S + w_2 M \\quad \\text{s.t.} \\quad p[0] = P_s,\\; p[T-1] = P_e,\\;
+    \\| p[t, i+1] - p[t, i] \\|_2 \\le l_0 \\;\\; \\forall t, i
+
+    S = \\sum_{t=0}^{T-2} \\sum_{i=0}^{N-1} \\| p[t+1, i] - p[t, i] \\|^2, \\qquad
+    M = \\sum_{t=1}^{T-2} \\sum_{i=1}^{N-2} \\| p[t, i] - g[t, i] \\|^2
+
+(Algorithm 1 of the paper, with the typos corrected as in ``shared/docs/scope-method.md``.)
+The problem is modelled in cvxpy with Parameters for the start, the target, the guide and the
+segment length, so it compiles once per (N, T, d, w1, w2) and every later plan only re-solves
+it with Clarabel.
+"""
+
+import dataclasses
+import time
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+
+from scope_ros import shapes
+
+
+class PlanningError(RuntimeError):
+    """The solver did not return a certified optimum."""
+
+
+@dataclasses.dataclass
+class PlanResult:
+    """The outcome of one plan.
+
+    Attributes
+    ----------
+    trajectory : numpy.ndarray, shape (T, N, d), or None
+        The planned shapes, start first and target last; None when the plan failed.
+    status : str
+        The solver's status (``'optimal'`` on success) or the reason it failed.
+    solve_time : float
+        Wall time (s) of the planning call: parameter update, solver, unpacking.
+    cable_length : float
+        L (m), the length the length errors are measured against.
+    segment_length : float
+        l0 (m), the bound on every segment.
+    compiled : bool
+        True when this call compiled the problem (the first plan for its size and weights).
+
+    """
+
+    trajectory: object
+    status: str
+    solve_time: float
+    cable_length: float
+    segment_length: float
+    compiled: bool = False
+
+    @property
+    def success(self):
+        """Whether the plan is a certified optimum with a trajectory."""
+        return self.status == cp.OPTIMAL and self.trajectory is not None
+
+    @property
+    def length_errors(self):
+        """Length error of every planned shape, numpy.ndarray of shape (T,)."""
+        return shapes.length_error(self.trajectory, self.cable_length)
+
+    @property
+    def max_length_error(self):
+        """The paper's 'max error': the largest length error over all T shapes (m)."""
+        return float(self.length_errors.max())
+
+    @property
+    def smoothness(self):
+        """The smoothness S of the planned trajectory."""
+        return shapes.smoothness(self.trajectory)
+
+    @property
+    def max_segment_lengths(self):
+        """Largest segment length of every planned shape, numpy.ndarray of shape (T,)."""
+        return shapes.segment_lengths(self.trajectory).max(axis=-1)
+
+    def raise_for_status(self):
+        """Raise :class:`PlanningError` with the reason unless the plan succeeded."""
+        if not self.success:
+            raise PlanningError(f'SCOPE plan failed: {self.status}')
+        return self
+
+
+def segment_length_bound(start, target, cable_length=None):
+    """Return l0: the cable's segment length L / (N - 1), widened to fit both hard shapes.
+
+    With start and target fixed, the cone constraints at t = 0 and t = T-1 hold only if no
+    segment of either shape is longer than l0; shapes that were resampled from curves differ
+    from L / (N - 1) by a fraction of a millimetre, so l0 covers them rather than making the
+    problem infeasible by a rounding error.
+
+    Parameters
+    ----------
+    start, target : array_like, shape (N, d)
+    cable_length : float, optional
+        L; the start shape's length by default.
+
+    Returns
+    -------
+    float
+
+    """
+    start = np.asarray(start, dtype=float)
+    if cable_length is None:
+        cable_length = shapes.length(start)
+    nominal = cable_length / (start.shape[0] - 1)
+    longest = max(shapes.segment_lengths(start).max(), shapes.segment_lengths(target).max())
+    return float(max(nominal, longest))
+
+
+def _difference_operators(num_points, num_steps):
+    """Sparse operators on the stacked trajectory (T * N rows, row t * N + i is p[t, i])."""
+    N, T = num_points, num_steps
+    eye_n = sp.identity(N, format='csr')
+    time_diff = sp.diags([-1.0, 1.0], [0, 1], shape=(T - 1, T))
+    along_time = sp.kron(time_diff, eye_n, format='csr')            # p[t+1, i] - p[t, i]
+    node_diff = sp.diags([-1.0, 1.0], [0, 1], shape=(N - 1, N))
+    interior_steps = sp.identity(T - 2, format='csr')
+    along_cable = sp.kron(interior_steps, node_diff, format='csr')  # p[t, i+1] - p[t, i]
+    pick = sp.identity(N, format='csr')[1:N - 1]
+    guided = sp.kron(interior_steps, pick, format='csr')            # p[t, i], interior only
+    return along_time, along_cable, guided
+
+
+class ScopeProblem:
+    """The SCOPE problem for one size (N, T, d) and one pair of weights, compiled once.
+
+    Parameters
+    ----------
+    num_points : int
+        N, nodes per shape (at least 3).
+    num_steps : int
+        T, shapes in the trajectory including start and target (at least 3).
+    dimension : int
+        d, 2 or 3.
+    w_smooth, w_guide : float
+        w1 and w2. They are compiled in rather than Parameters because ``w * sum_squares(...)``
+        of an expression holding Parameters is not DPP; changing them builds a new problem.
+
+    """
+
+    def __init__(self, num_points, num_steps, dimension=2, w_smooth=1.0, w_guide=0.1):
+        if num_points < 3:
+            raise ValueError(f'num_points must be at least 3, got {num_points}')
+        if num_steps < 3:
+            raise ValueError(f'num_steps must be at least 3, got {num_steps}')
+        if dimension not in (2, 3):
+            raise ValueError(f'dimension must be 2 or 3, got {dimension}')
+        if w_smooth <= 0.0 or w_guide < 0.0:
+            raise ValueError(
+                f'w_smooth must be > 0 and w_guide >= 0, got {w_smooth} and {w_guide}')
+        N, T, d = self.num_points, self.num_steps, self.dimension = (
+            int(num_points), int(num_steps), int(dimension))
+        self.w_smooth, self.w_guide = float(w_smooth), float(w_guide)
+
+        self.start = cp.Parameter((N, d), name='start')
+        self.target = cp.Parameter((N, d), name='target')
+        self.guide = cp.Parameter(((T - 2) * (N - 2), d), name='guide')
+        self.segment_length = cp.Parameter(nonneg=True, name='segment_length')
+        # Only the interior steps are variables: the hard start and target enter as data.
+        self.interior = cp.Variable(((T - 2) * N, d), name='interior')
+
+        along_time, along_cable, guided = _difference_operators(N, T)
+        stacked = cp.vstack([self.start, self.interior, self.target])
+        smooth = cp.sum_squares(along_time @ stacked)
+        guide = cp.sum_squares(guided @ self.interior - self.guide)
+        objective = cp.Minimize(self.w_smooth * smooth + self.w_guide * guide)
+        cones = [cp.norm(along_cable @ self.interior, 2, axis=1) <= self.segment_length]
+        self.problem = cp.Problem(objective, cones)
+        self._compiled = False
+        if not self.problem.is_dpp():
+            raise AssertionError('the SCOPE problem must be DPP to be compiled once')
+
+    @property
+    def key(self):
+        """What this compiled problem is for: (N, T, d, w_smooth, w_guide)."""
+        return (self.num_points, self.num_steps, self.dimension, self.w_smooth, self.w_guide)
+
+    def _check(self, name, value, shape):
+        value = np.asarray(value, dtype=float)
+        if value.shape != shape:
+            raise ValueError(f'{name} of shape {value.shape} does not match {shape} '
+                             f'(N={self.num_points}, T={self.num_steps}, d={self.dimension})')
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f'{name} has non-finite values')
+        return value
+
+    def solve(self, start, target, guide=None, segment_length=None, cable_length=None,
+              **solver_options):
+        """Plan from ``start`` to ``target``.
+
+        Parameters
+        ----------
+        start, target : array_like, shape (N, d)
+            The hard first and last shapes.
+        guide : array_like, shape (T, N, d), optional
+            The guide trajectory g; the linear interpolation of start and target by default.
+            Only its interior steps and nodes enter the objective.
+        segment_length : float, optional
+            l0; :func:`segment_length_bound` of the two shapes by default.
+        cable_length : float, optional
+            L for the length errors; the start shape's length by default.
+        **solver_options
+            Passed to Clarabel (e.g. ``time_limit``, ``max_iter``).
+
+        Returns
+        -------
+        PlanResult
+            ``success`` is True only for an OPTIMAL solver status.
+
+        """
+        N, T, d = self.num_points, self.num_steps, self.dimension
+        start = self._check('start', start, (N, d))
+        target = self._check('target', target, (N, d))
+        if guide is None:
+            guide = shapes.linear_interpolation(start, target, T)
+        guide = self._check('guide', guide, (T, N, d))
+        if cable_length is None:
+            cable_length = float(shapes.length(start))
+        if segment_length is None:
+            segment_length = segment_length_bound(start, target, cable_length)
+        for name, shape in (('start', start), ('target', target)):
+            longest = shapes.segment_lengths(shape).max()
+            if longest > segment_length * (1.0 + 1e-9):
+                raise ValueError(
+                    f'{name} has a segment of {longest:.6f} m, longer than the segment length '
+                    f'bound {segment_length:.6f} m: no plan can hold it')
+
+        begin = time.perf_counter()
+        self.start.value = start
+        self.target.value = target
+        self.guide.value = guide[1:T - 1, 1:N - 1].reshape(-1, d)
+        self.segment_length.value = float(segment_length)
+        compiled = not self._compiled
+        try:
+            self.problem.solve(solver=cp.CLARABEL, **solver_options)
+            status = self.problem.status
+        except cp.error.SolverError as error:
+            status = f'solver error: {error}'
+        self._compiled = True
+        trajectory = None
+        if status == cp.OPTIMAL:
+            trajectory = np.concatenate(
+                [start[None], self.interior.value.reshape(T - 2, N, d), target[None]])
+        elif status in cp.settings.INF_OR_UNB:
+            status = f'{status} (no trajectory satisfies the constraints)'
+        elif status in cp.settings.INACCURATE:
+            status = f'{status} (the solver stopped before certifying an optimum)'
+        elif status == cp.USER_LIMIT:
+            status = f'{status} (a solver limit, such as time_limit, was hit)'
+        return PlanResult(trajectory=trajectory, status=str(status),
+                          solve_time=time.perf_counter() - begin,
+                          cable_length=float(cable_length),
+                          segment_length=float(segment_length), compiled=compiled)
+
+
+class ScopePlanner:
+    """Plans with SCOPE, keeping one compiled :class:`ScopeProblem` per size and weights.
+
+    Parameters
+    ----------
+    w_smooth, w_guide : float
+        w1 and w2.
+    cache_size : int
+        How many compiled problems to keep (least recently used dropped first).
+
+    """
+
+    def __init__(self, w_smooth=1.0, w_guide=0.1, cache_size=4):
+        self.w_smooth = float(w_smooth)
+        self.w_guide = float(w_guide)
+        self.cache_size = int(cache_size)
+        self._problems = {}
+        self.compilations = 0
+
+    def problem(self, num_points, num_steps, dimension):
+        """Return the compiled problem for (N, T, d) and the current weights, building it once."""
+        key = (int(num_points), int(num_steps), int(dimension), self.w_smooth, self.w_guide)
+        problem = self._problems.pop(key, None)
+        if problem is None:
+            problem = ScopeProblem(*key)
+            self.compilations += 1
+            while len(self._problems) >= self.cache_size:
+                self._problems.pop(next(iter(self._problems)))
+        self._problems[key] = problem
+        return problem
+
+    def plan(self, start, target, num_steps, guide=None, segment_length=None,
+             cable_length=None, **solver_options):
+        """Plan T shapes from ``start`` (N, d) to ``target`` (N, d); see :meth:`ScopeProblem.solve`."""
+        start = np.asarray(start, dtype=float)
+        problem = self.problem(start.shape[0], num_steps, start.shape[1])
+        return problem.solve(start, target, guide=guide, segment_length=segment_length,
+                             cable_length=cable_length, **solver_options)

@@ -1,0 +1,194 @@
+"""The benchmark shapes and tasks of the paper, as the energy-based baseline's authors define them.
+
+Each named shape is a dense planar curve resampled to N nodes by the baseline's rule (walk along
+the dense samples; the next node is the first sample within 0.5 mm of the segment length from
+the previous node). In a task the start shape is mirrored in y and the target shifted by +0.1 m
+in x. See ``shared/docs/benchmark-tasks.md``.
+"""
+
+import functools
+
+import numpy as np
+
+CABLE_LENGTH = 0.7
+"""Nominal cable length L (m) of the benchmark."""
+
+RESAMPLE_TOLERANCE = 0.5e-3
+"""The baseline's resampling tolerance (m) on each segment's length."""
+
+TARGET_SHIFT_X = 0.1
+"""Shift (m) in x of a task's target shape."""
+
+TASKS = {
+    'QSW->HSW': ('QSW', 'HSW'),
+    'I->S': ('I', 'S'),
+    'U->QSW': ('U', 'QSW'),
+    'QSW->L': ('QSW', 'L'),
+}
+"""The paper's four tasks: name -> (start shape name, target shape name)."""
+
+_DENSE_SAMPLES = 1_000_001
+_L_PIECE_SAMPLES = 5_000
+
+
+def _rotate(points, degrees):
+    a = np.deg2rad(degrees)
+    rotation = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return points @ rotation.T
+
+
+def _sine(l0, extra, periods, amplitude, frequency, cable_length):
+    r = cable_length / l0 + extra
+    x = np.linspace(0.0, np.pi * r / periods, _DENSE_SAMPLES)
+    return np.column_stack([x, amplitude * r * np.sin(frequency * x / r)])
+
+
+def _dense_l(cable_length):
+    r = cable_length / (9.5708 - 0.5)
+    n = _L_PIECE_SAMPLES
+    down = np.column_stack([np.full(n, -1.0), np.linspace(4.0, 0.0, n)])
+    angle = np.linspace(np.pi, 1.5 * np.pi, n)
+    corner = np.column_stack([np.cos(angle), np.sin(angle)])
+    along = np.column_stack([np.linspace(0.0, 4.0, n), np.full(n, -1.0)])
+    return _rotate(r * np.vstack([down, corner, along]), 10.0)
+
+
+def dense_curve(name, cable_length=CABLE_LENGTH):
+    """Return the dense planar curve of a benchmark shape.
+
+    Parameters
+    ----------
+    name : str
+        One of ``SHAPE_NAMES``: ``'I'``, ``'S'``, ``'U'``, ``'HSW'``, ``'QSW'``, ``'L'``.
+    cable_length : float
+        L (m), which scales the curves.
+
+    Returns
+    -------
+    numpy.ndarray, shape (M, 2)
+
+    """
+    L = cable_length
+    if name == 'I':
+        x = np.linspace(0.0, 1.0, _DENSE_SAMPLES)
+        return np.column_stack([x, np.zeros_like(x)])
+    if name == 'S':
+        return _rotate(_sine(1.2347, 0.05, 3, -0.15, 6, L), 60.0)
+    if name == 'U':
+        return _sine(0.7054, 0.05, 7, -0.256, 7, L)
+    if name == 'HSW':
+        return _sine(1.0704, 0.0, 3, 0.1, 3, L)
+    if name == 'QSW':
+        return _sine(1.0704, 0.0, 3, 0.2, 1.5, L)
+    if name == 'L':
+        return _dense_l(L)
+    raise ValueError(f'unknown benchmark shape {name!r}; known: {", ".join(SHAPE_NAMES)}')
+
+
+SHAPE_NAMES = ('I', 'S', 'U', 'HSW', 'QSW', 'L')
+
+
+def resample_baseline(curve, num_points, segment_length, tolerance=RESAMPLE_TOLERANCE):
+    """Resample a dense curve by the baseline's walk.
+
+    Node 0 is the curve's first point; each next node is the first later sample whose
+    straight-line distance to the previous node is within ``tolerance`` of ``segment_length``.
+
+    Parameters
+    ----------
+    curve : array_like, shape (M, d)
+    num_points : int
+        N.
+    segment_length : float
+        l_s (m).
+    tolerance : float
+        How close (m) each segment must come to ``segment_length``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (num_points, d)
+
+    Raises
+    ------
+    ValueError
+        If the curve ends before ``num_points`` nodes are found.
+
+    """
+    curve = np.asarray(curve, dtype=float)
+    index = 0
+    nodes = [curve[0]]
+    while len(nodes) < num_points:
+        rest = curve[index + 1:]
+        distance = np.linalg.norm(rest - curve[index], axis=1)
+        hits = np.flatnonzero(np.abs(distance - segment_length) <= tolerance)
+        if hits.size == 0:
+            raise ValueError(
+                f'the curve ends after {len(nodes)} of {num_points} nodes '
+                f'(segment length {segment_length:.5f} m)')
+        index += 1 + int(hits[0])
+        nodes.append(curve[index])
+    return np.array(nodes)
+
+
+@functools.lru_cache(maxsize=64)
+def _benchmark_shape(name, num_points, cable_length):
+    segment_length = cable_length / (num_points - 1)
+    shape = resample_baseline(dense_curve(name, cable_length), num_points, segment_length)
+    shape.setflags(write=False)
+    return shape
+
+
+def benchmark_shape(name, num_points=20, placement='none', cable_length=CABLE_LENGTH):
+    """Return a benchmark shape resampled to ``num_points`` nodes and placed as in a task.
+
+    Parameters
+    ----------
+    name : str
+        One of ``SHAPE_NAMES``.
+    num_points : int
+        N (at least 3).
+    placement : {'none', 'start', 'target'}
+        ``'start'`` mirrors the shape in y, ``'target'`` shifts it by +0.1 m in x.
+    cable_length : float
+        L (m).
+
+    Returns
+    -------
+    numpy.ndarray, shape (num_points, 2)
+
+    """
+    if name not in SHAPE_NAMES:
+        raise ValueError(f'unknown benchmark shape {name!r}; known: {", ".join(SHAPE_NAMES)}')
+    if num_points < 3:
+        raise ValueError(f'num_points must be at least 3, got {num_points}')
+    shape = np.array(_benchmark_shape(name, int(num_points), float(cable_length)))
+    if placement == 'start':
+        shape[:, 1] = -shape[:, 1]
+    elif placement == 'target':
+        shape[:, 0] += TARGET_SHIFT_X
+    elif placement != 'none':
+        raise ValueError(f"placement must be 'none', 'start' or 'target', got {placement!r}")
+    return shape
+
+
+def task(name, num_points=20):
+    """Return a benchmark task's start and target shapes.
+
+    Parameters
+    ----------
+    name : str
+        One of ``TASKS`` (``'QSW->HSW'``, ``'I->S'``, ``'U->QSW'``, ``'QSW->L'``).
+    num_points : int
+        N.
+
+    Returns
+    -------
+    tuple of numpy.ndarray, each of shape (num_points, 2)
+        ``(start, target)``.
+
+    """
+    if name not in TASKS:
+        raise ValueError(f'unknown task {name!r}; known: {", ".join(TASKS)}')
+    start_name, target_name = TASKS[name]
+    return (benchmark_shape(start_name, num_points, 'start'),
+            benchmark_shape(target_name, num_points, 'target'))

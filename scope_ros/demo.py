@@ -1,6 +1,195 @@
-"""x."""
+"""The demo (``make demo``; ``ros2 run scope_ros demo``): the closed loop over real DDS.
+
+Starts the planner and the mock gripper as separate processes (their installed executables,
+found as ``ros2 run`` finds them), sends a benchmark target with ``send_target``, watches the
+cable on ``current_shape`` until it reaches the target, prints a summary and writes a figure.
+"""
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Path
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from scope_ros import figures, messages, shapes, tasks
+from scope_ros.planner_node import LATCHED, RELIABLE
+from scope_ros.send_target import PLAN_STATUS
+
+PACKAGE = 'scope_ros'
 
 
-def main():
-    """Run."""
-    print("hi")
+def executable(name):
+    """Path of an installed executable, resolved as ``ros2 run scope_ros NAME`` does."""
+    return os.path.join(get_package_prefix(PACKAGE), 'lib', PACKAGE, name)
+
+
+def config_file(name):
+    """Path of an installed config file in share/scope_ros/config."""
+    return os.path.join(get_package_share_directory(PACKAGE), 'config', name)
+
+
+class Monitor(Node):
+    """Watches the plan, the planner's outcome and the cable's shape."""
+
+    def __init__(self, target, tolerance, **kwargs):
+        super().__init__('scope_demo_monitor', **kwargs)
+        self.target = target
+        self.tolerance = tolerance
+        self.shape = None
+        self.plan = None
+        self.outcome = None
+        self.seen_shape = threading.Event()
+        self.reached = threading.Event()
+        self.planned = threading.Event()
+        self.create_subscription(Path, 'current_shape', self._on_shape, qos_profile_sensor_data)
+        self.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', self._on_plan,
+                                 LATCHED)
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, RELIABLE)
+
+    def _on_shape(self, msg):
+        previous, self.shape = self.shape, messages.path_to_points(msg)[:, :2]
+        self.seen_shape.set()
+        # Reached: within tolerance of the target and at rest (the motion has ended).
+        if (self.shape.shape == self.target.shape and previous is not None
+                and np.array_equal(previous, self.shape)
+                and shapes.shape_error(self.shape, self.target)[1] <= self.tolerance):
+            self.reached.set()
+
+    def _on_plan(self, msg):
+        self.plan = messages.trajectory_from_msg(msg)[0]
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == PLAN_STATUS:
+                self.outcome = status
+                self.planned.set()
+
+
+def _start(name, arguments, log_dir):
+    log = open(os.path.join(log_dir, f'{name}.log'), 'w', encoding='utf-8')
+    return subprocess.Popen([executable(name), *arguments], stdout=log,
+                            stderr=subprocess.STDOUT), log
+
+
+def _stop(processes):
+    for process, _ in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for process, log in processes:
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+        log.close()
+
+
+def parse_args(argv):
+    """Parse the demo's command line."""
+    parser = argparse.ArgumentParser(prog='demo', description=__doc__.split('\n')[0])
+    parser.add_argument('--task', default='QSW->HSW', choices=tuple(tasks.TASKS))
+    parser.add_argument('--step-duration', type=float, default=0.2,
+                        help='seconds per planned step (default: 0.2)')
+    parser.add_argument('--output-dir', default='output', help='where the figure and logs go')
+    parser.add_argument('--timeout', type=float, default=60.0, help='seconds to wait in all')
+    parser.add_argument('--tolerance', type=float, default=1e-3,
+                        help='largest node distance (m) that counts as reaching the target')
+    return parser.parse_args(argv)
+
+
+def run(args):
+    """Run the demo; return 0 when the cable reached the target."""
+    os.makedirs(args.output_dir, exist_ok=True)
+    start_name, target_name = tasks.TASKS[args.task]
+    target = tasks.benchmark_shape(target_name, 20, 'target')
+    processes = []
+    context = Context()
+    rclpy.init(context=context)
+    monitor = Monitor(target, args.tolerance, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(monitor)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    began = time.monotonic()
+    try:
+        processes.append(_start('planner', [
+            '--ros-args', '--params-file', config_file('planner.yaml'),
+            '-p', f'step_duration:={args.step_duration}'], args.output_dir))
+        processes.append(_start('mock_gripper', [
+            '--ros-args', '--params-file', config_file('mock_gripper.yaml'),
+            '-p', f'initial_shape:={start_name}', '-p', 'initial_placement:=start'],
+            args.output_dir))
+        print(f'demo: planner and mock_gripper started (logs in {args.output_dir}/); '
+              f'task {args.task}')
+        if not monitor.seen_shape.wait(args.timeout):
+            print('demo: no current_shape from the mock gripper', file=sys.stderr)
+            return 1
+        sent = subprocess.run([executable('send_target'), '--shape', target_name,
+                               '--timeout', str(args.timeout)],
+                              capture_output=True, text=True, timeout=args.timeout + 10)
+        print(sent.stdout.strip() or sent.stderr.strip())
+        if sent.returncode != 0 or not monitor.planned.wait(args.timeout):
+            print(f'demo: the target was not planned: {sent.stderr.strip()}', file=sys.stderr)
+            return 1
+        sent_at = time.monotonic()
+        reached = monitor.reached.wait(max(args.timeout - (sent_at - began), 1.0))
+        executed_for = time.monotonic() - sent_at
+        return _summarise(args, monitor, target, reached, executed_for)
+    finally:
+        _stop(processes)
+        executor.shutdown()
+        spinner.join()
+        monitor.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _summarise(args, monitor, target, reached, executed_for):
+    values = {kv.key: kv.value for kv in monitor.outcome.values}
+    plan = monitor.plan
+    final = monitor.shape
+    mean_error, max_error = shapes.shape_error(final, target)
+    cable_length = float(values.get('cable_length_m', shapes.length(plan[0])))
+    length_errors = shapes.length_error(plan, cable_length)
+    figure = figures.save_plan_figure(
+        os.path.join(args.output_dir, 'demo_plan.png'), plan,
+        f'{args.task}: SCOPE plan (N={plan.shape[1]}, T={plan.shape[0]}) and execution',
+        executed=final)
+    compiled = values.get('compiled') == 'True'
+    print('\n=== scope_ros demo summary ===')
+    print(f'task                      {args.task}  (N = {plan.shape[1]}, T = {plan.shape[0]})')
+    print(f'planner outcome           {monitor.outcome.message} '
+          f'({"OK" if monitor.outcome.level == DiagnosticStatus.OK else "ERROR"})')
+    print(f'solve time                {1e3 * float(values["solve_time_s"]):.1f} ms'
+          f'{"  (first plan: includes compiling the problem)" if compiled else ""}')
+    print(f'max length error          {100 * np.max(length_errors):.2f} cm '
+          f'(cable {100 * cable_length:.2f} cm)')
+    print(f'smoothness S              {shapes.smoothness(plan):.5f} m^2')
+    print(f'final shape error         mean {1e3 * mean_error:.3f} mm, max {1e3 * max_error:.3f} mm'
+          f' ({"reached" if reached else "NOT reached"} within {1e3 * args.tolerance:.1f} mm)')
+    print(f'execution                 {executed_for:.1f} s over DDS '
+          f'(step_duration {args.step_duration} s)')
+    print(f'figure                    {figure}')
+    return 0 if reached else 1
+
+
+def main(argv=None):
+    """Run the demo from the command line."""
+    return run(parse_args(sys.argv[1:] if argv is None else argv))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,33 @@
+# Two commands do everything on a fresh machine (Debian 12, Python 3.11, PyPI reachable):
+#   make demo   venv + pinned dependencies + colcon build, then the closed-loop demo
+#   make test   the same set-up, then the whole test suite
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+# The venv is a ROS prefix of its own (share/ament_index lists the ROS wheels).
+export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
+# DDS discovery stays on this machine unless the caller says otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+SETUP := source install/setup.bash
+
+.PHONY: setup build demo test clean
+
+$(VENV)/.installed: requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --disable-pip-version-check --quiet -r requirements.txt
+	touch $@
+
+setup: $(VENV)/.installed
+
+build: setup
+	$(VENV)/bin/colcon --log-base log build --base-paths . \
+		--build-base build --install-base install --event-handlers console_direct-
+
+demo: build
+	$(SETUP) && install/scope_ros/lib/scope_ros/demo $(DEMO_ARGS)
+
+test: build
+	$(SETUP) && $(VENV)/bin/python -m pytest test $(PYTEST_ARGS)
+
+clean:
+	rm -rf build install log output .pytest_cache

@@ -1,1 +1,1 @@
-
+"""SCOPE shape planning for deformable linear objects, as ROS 2 nodes."""

@@ -1,4 +1,5 @@
-"""Cable models for the mock gripper: how the cable's shape follows the grippers.
+"""
+Cable models for the mock gripper: how the cable's shape follows the grippers.
 
 A model is told the two grippers' poses and, where a plan is being followed, the planned shape
 at the grippers' progress; it returns the cable's shape (N, d). The ideal model takes the planned
@@ -21,7 +22,8 @@ class GripperPose:
 
 
 class CableModel(abc.ABC):
-    """What the mock gripper needs of a cable model.
+    """
+    What the mock gripper needs of a cable model.
 
     Parameters
     ----------
@@ -35,12 +37,13 @@ class CableModel(abc.ABC):
 
     @property
     def shape(self):
-        """The cable's current shape, numpy.ndarray of shape (N, d) (a copy)."""
+        """Return the cable's current shape, an (N, d) array (a copy)."""
         return self._shape.copy()
 
     @abc.abstractmethod
     def update(self, left, right, planned_shape=None):
-        """Move the cable for new gripper poses and return its shape (N, d).
+        """
+        Move the cable for new gripper poses and return its shape (N, d).
 
         Parameters
         ----------
@@ -53,7 +56,8 @@ class CableModel(abc.ABC):
 
 
 class IdealCable(CableModel):
-    """A cable that takes exactly the planned shape matching the grippers' progress.
+    """
+    A cable that takes exactly the planned shape matching the grippers' progress.
 
     Without a plan it keeps its shape (the mock gripper moves only along plans it knows).
     """

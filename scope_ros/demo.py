@@ -1,4 +1,5 @@
-"""The demo (``make demo``; ``ros2 run scope_ros demo``): the closed loop over real DDS.
+"""
+The demo (``make demo``; ``ros2 run scope_ros demo``): the closed loop over real DDS.
 
 Starts the planner and the mock gripper as separate processes (their installed executables,
 found as ``ros2 run`` finds them), sends a benchmark target with ``send_target``, watches the
@@ -14,20 +15,18 @@ import threading
 import time
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Path
 import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from nav_msgs.msg import Path
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-
 from scope_ros import figures, messages, shapes, tasks
 from scope_ros.planner_node import LATCHED, RELIABLE
 from scope_ros.send_target import PLAN_STATUS
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 PACKAGE = 'scope_ros'
 

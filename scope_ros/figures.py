@@ -7,13 +7,17 @@ import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first
 
 
 def plot_plan(ax, trajectory, title='', executed=None, label='SCOPE', linestyle='-'):
-    """Draw a plan (T, N, 2): start red, target blue, intermediate shapes green.
+    """
+    Draw a plan (T, N, 2): start red, target blue, intermediate shapes green.
 
     Parameters
     ----------
     ax : matplotlib.axes.Axes
+        Where to draw.
     trajectory : numpy.ndarray, shape (T, N, 2)
+        The planned shapes, start first.
     title : str
+        The axes' title.
     executed : numpy.ndarray, shape (N, 2), optional
         A shape reached by execution, drawn dashed black.
     label : str

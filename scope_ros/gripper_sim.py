@@ -1,4 +1,5 @@
-"""The mock gripper's simulation: two grippers following waypoints at a bounded speed, a cable.
+"""
+The mock gripper's simulation: two grippers following waypoints at a bounded speed, a cable.
 
 Waypoints are matched to the planned step they belong to by their stamp (the planner stamps
 waypoint k with ``plan stamp + time_from_start[k]``), so the cable's progress along the plan is
@@ -8,7 +9,6 @@ known even when the grippers do not move between two steps. Nothing here imports
 import collections
 
 import numpy as np
-
 from scope_ros.cable_model import CABLE_MODELS, GripperPose
 
 SIDES = ('left_gripper', 'right_gripper')
@@ -36,7 +36,8 @@ class _Target:
 
 
 class MockGripper:
-    """Two grippers holding a cable's ends, following streamed waypoints.
+    """
+    Two grippers holding a cable's ends, following streamed waypoints.
 
     Parameters
     ----------
@@ -71,11 +72,11 @@ class MockGripper:
 
     @property
     def shape(self):
-        """The cable's current shape, numpy.ndarray of shape (N, d)."""
+        """Return the cable's current shape, an (N, d) array."""
         return self.model.shape
 
     def set_plan(self, trajectory, stamp_ns, times_from_start):
-        """Follow a new plan (T, N, d) stamped ``stamp_ns``, step t due at times_from_start[t] s."""
+        """Follow a new plan (T, N, d) stamped stamp_ns; step t is due times_from_start[t] s on."""
         trajectory = np.asarray(trajectory, dtype=float)
         if trajectory.shape[1:] != self.shape.shape:
             raise ValueError(f'plan of shapes {trajectory.shape[1:]} does not match the cable '
@@ -91,7 +92,7 @@ class MockGripper:
         self._pending[side].append((np.array(position, dtype=float), float(yaw), int(stamp_ns)))
 
     def _step_of(self, stamp_ns):
-        """The plan step a waypoint stamp is due at; -1 for an older plan, None if unknown."""
+        """Return the step a waypoint stamp is due at: -1 for an older plan, None if unknown."""
         if self._plan_stamp is None:
             return None
         if stamp_ns < self._plan_stamp:

@@ -1,4 +1,5 @@
-"""Conversions between numpy shapes and ROS messages (no rclpy: messages only).
+"""
+Conversions between numpy shapes and ROS messages (no rclpy: messages only).
 
 Shapes are (N, d) arrays and trajectories (T, N, d); in 2D the messages carry ``plane_z`` as z.
 Orientations are yaw-only quaternions (rotation about z).
@@ -11,11 +12,10 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, Vector3
 from nav_msgs.msg import Path
 import numpy as np
+from scope_ros import shapes
 from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
-
-from scope_ros import shapes
 
 NANOSECONDS = 1_000_000_000
 LEFT_GRIPPER = 'left_gripper'
@@ -93,7 +93,8 @@ def node_joint_names(num_points):
 
 
 def trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
-    """Return the whole plan (T, N, d) as a MultiDOFJointTrajectory, one joint per node.
+    """
+    Return the whole plan (T, N, d) as a MultiDOFJointTrajectory, one joint per node.
 
     Point t holds every node's position (orientation: the cable's tangent) and
     ``time_from_start = t * step_duration``.
@@ -118,7 +119,8 @@ def trajectory_from_msg(msg, dimension=2):
 
 
 def gripper_poses(trajectory):
-    """Return the two grippers' planned poses: positions (T, 2, d) and yaws (T, 2).
+    """
+    Return the two grippers' planned poses: positions (T, 2, d) and yaws (T, 2).
 
     The left gripper holds node 0 and the right gripper node N-1; each yaw is its end segment's
     direction, pointing from node 0 towards node N-1.
@@ -148,7 +150,8 @@ def waypoint_msg(position, yaw, header, plane_z=0.0):
 
 
 def shapes_to_markers(trajectory, header, plane_z=0.0, namespace='scope_plan'):
-    """Return a MarkerArray with one LINE_STRIP per planned shape, red (start) to blue (target).
+    """
+    Return a MarkerArray with one LINE_STRIP per planned shape, red (start) to blue (target).
 
     The first marker is a DELETEALL so that a shorter plan leaves no stale strips in RViz.
     """

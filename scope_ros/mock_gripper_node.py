@@ -1,24 +1,23 @@
-"""The mock gripper (``ros2 run scope_ros mock_gripper``): a simulated two-gripper robot.
+"""
+The mock gripper (``ros2 run scope_ros mock_gripper``): a simulated two-gripper robot.
 
 Holds a cable, follows the planner's streamed waypoints at a bounded speed, and publishes the
 cable's shape on ``current_shape`` at a fixed rate, closing the loop with the planner.
 """
 
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
-from std_msgs.msg import Header
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-
 from scope_ros import messages, request, tasks
 from scope_ros.cable_model import CABLE_MODELS
 from scope_ros.gripper_sim import MockGripper, SIDES
 from scope_ros.node_parameters import declare, Spec
 from scope_ros.planner_node import LATCHED, RELIABLE
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 NODE_NAME = 'mock_gripper'
 

@@ -1,4 +1,5 @@
-"""Declaring a node's parameters from one table: description, range, choices, validation.
+"""
+Declaring a node's parameters from one table: description, range, choices, validation.
 
 Each node lists its parameters as :class:`Spec` rows; :func:`declare` declares them with
 descriptors (so ``ros2 param describe`` shows the description and range, and the parameter
@@ -48,12 +49,15 @@ class Spec:
 
 
 def declare(node, specs, cross_check=None):
-    """Declare ``specs`` on ``node`` and refuse invalid updates with a reason.
+    """
+    Declare ``specs`` on ``node`` and refuse invalid updates with a reason.
 
     Parameters
     ----------
     node : rclpy.node.Node
+        The node to declare them on.
     specs : sequence of Spec
+        The parameters.
     cross_check : callable, optional
         ``cross_check(values) -> reason or None`` on the dict of all values as they would be
         after an update; a non-None reason refuses the update.

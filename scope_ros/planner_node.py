@@ -1,4 +1,5 @@
-"""The SCOPE planning node (``ros2 run scope_ros planner``): shapes in, timed plans out.
+"""
+The SCOPE planning node (``ros2 run scope_ros planner``): shapes in, timed plans out.
 
 Subscribes ``current_shape`` and ``target_shape`` (nav_msgs/Path). Every target is planned from
 the latest current shape; the plan goes out as ``planned_trajectory`` (latched),
@@ -7,23 +8,21 @@ the latest current shape; the plan goes out as ``planned_trajectory`` (latched),
 request, planned or refused and why, goes to ``/diagnostics`` and the log.
 """
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from std_msgs.msg import Header
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-from visualization_msgs.msg import MarkerArray
-
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile
+from rclpy.qos import ReliabilityPolicy
 from scope_ros import messages, request
 from scope_ros.node_parameters import declare, Spec
 from scope_ros.scope import ScopePlanner
 from scope_ros.shapes import ShapeError
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = 'scope_planner'
 
@@ -86,36 +85,39 @@ class PlannerNode(Node):
     def _on_target(self, msg):
         self.requests += 1
         try:
-            self._plan(msg)
-        except ValueError as error:  # ShapeError included: a request that cannot be planned
+            prepared, result, frame_id = self._solve(msg)
+        except ValueError as error:  # ShapeError included: the request cannot be planned
             self._report(False, f'rejected: {error}')
-
-    def _plan(self, target_msg):
-        if self.current is None:
-            raise ShapeError('no current_shape received yet: nothing to plan from')
-        current_msg = self.current
-        num_points, num_steps = self.param('num_points'), self.param('num_steps')
-        prepared = request.prepare(
-            messages.path_to_points(current_msg), messages.path_to_points(target_msg),
-            num_points, self.param('length_tolerance'))
-        self.scope.w_smooth, self.scope.w_guide = self.param('w_smooth'), self.param('w_guide')
-        options = {}
-        if self.param('solver_time_limit') > 0.0:
-            options['time_limit'] = self.param('solver_time_limit')
-        result = self.scope.plan(prepared.start, prepared.target, num_steps,
-                                 cable_length=prepared.cable_length, **options)
+            return
         values = [('solve_time_s', f'{result.solve_time:.6f}'), ('status', result.status),
                   ('compiled', result.compiled)]
         if not result.success:
             self._report(False, f'solver failed: {result.status}', values)
             return
         self.plan = result
-        self._publish(result, prepared, target_msg.header.frame_id or current_msg.header.frame_id)
+        self._publish(result, prepared, frame_id)
         self._report(True, 'planned', values + [
             ('max_length_error_m', f'{result.max_length_error:.6f}'),
             ('smoothness', f'{result.smoothness:.6f}'),
             ('cable_length_m', f'{result.cable_length:.6f}'),
-            ('num_points', num_points), ('num_steps', num_steps)])
+            ('num_points', result.trajectory.shape[1]),
+            ('num_steps', result.trajectory.shape[0])])
+
+    def _solve(self, target_msg):
+        """Validate and solve a request: (request, result, frame); ValueError if invalid."""
+        current = self.current
+        if current is None:
+            raise ShapeError('no current_shape received yet: nothing to plan from')
+        prepared = request.prepare(
+            messages.path_to_points(current), messages.path_to_points(target_msg),
+            self.param('num_points'), self.param('length_tolerance'))
+        self.scope.w_smooth, self.scope.w_guide = self.param('w_smooth'), self.param('w_guide')
+        options = {}
+        if self.param('solver_time_limit') > 0.0:
+            options['time_limit'] = self.param('solver_time_limit')
+        result = self.scope.plan(prepared.start, prepared.target, self.param('num_steps'),
+                                 cable_length=prepared.cable_length, **options)
+        return prepared, result, target_msg.header.frame_id or current.header.frame_id
 
     def _publish(self, result, prepared, frame_id):
         step = self.param('step_duration')
@@ -133,9 +135,9 @@ class PlannerNode(Node):
     def _start_stream(self, positions, yaws, frame_id, stamp_ns, step, plane_z):
         # A new plan replaces the stream of the old one: no stale waypoint after the switch.
         self._stop_stream()
-        self._stream = dict(positions=positions, yaws=yaws, frame_id=frame_id,
-                            stamp_ns=stamp_ns, step_ns=int(round(step * 1e9)),
-                            plane_z=plane_z, next=0)
+        self._stream = {'positions': positions, 'yaws': yaws, 'frame_id': frame_id,
+                        'stamp_ns': stamp_ns, 'step_ns': int(round(step * 1e9)),
+                        'plane_z': plane_z, 'next': 0}
         self._send_waypoint()
         if self._stream is not None:
             self._stream_timer = self.create_timer(step, self._send_waypoint)
@@ -165,9 +167,13 @@ class PlannerNode(Node):
 
     def _report(self, ok, message, values=()):
         values = [('request', self.requests)] + list(values)
-        log = self.get_logger().info if ok else self.get_logger().error
-        log(f'target {self.requests}: {message} '
-            + ' '.join(f'{k}={v}' for k, v in values[1:]))
+        text = f'target {self.requests}: {message} ' + ' '.join(
+            f'{k}={v}' for k, v in values[1:])
+        # rclpy refuses a logging call site that changes severity: one call per severity.
+        if ok:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().error(text)
         status = messages.diagnostic_status(f'{NODE_NAME}: plan', ok, message, values,
                                             hardware_id=self.get_fully_qualified_name())
         array = DiagnosticArray(status=[status])

@@ -1,4 +1,5 @@
-"""Turning raw start and target points into a plannable request, or a specific refusal.
+"""
+Turning raw start and target points into a plannable request, or a specific refusal.
 
 Nodes hand over the points they received; everything here is plain numpy, so every reason a
 request is refused is tested without ROS.
@@ -7,14 +8,14 @@ request is refused is tested without ROS.
 import dataclasses
 
 import numpy as np
-
 from scope_ros import shapes
 from scope_ros.shapes import ShapeError
 
 
 @dataclasses.dataclass
 class PlanRequest:
-    """A validated request: start and target resampled to N nodes.
+    """
+    A validated request: start and target resampled to N nodes.
 
     Attributes
     ----------
@@ -34,7 +35,8 @@ class PlanRequest:
 
 
 def prepare(start_points, target_points, num_points, length_tolerance):
-    """Validate and resample a planning request.
+    """
+    Validate and resample a planning request.
 
     Parameters
     ----------
@@ -74,7 +76,8 @@ def prepare(start_points, target_points, num_points, length_tolerance):
 
 
 def points_from_flat(values, dimension=2, name='points'):
-    """Reshape a flat list [x0, y0, x1, y1, ...] into an (N, dimension) array.
+    """
+    Reshape a flat list [x0, y0, x1, y1, ...] into an (N, dimension) array.
 
     Raises
     ------

@@ -1,12 +1,13 @@
-"""SCOPE: the convex shape-trajectory problem of the paper, compiled once and re-solved.
+r"""
+SCOPE: the convex shape-trajectory problem of the paper, compiled once and re-solved.
 
 .. math::
 
-    \\min_p \\; w_1 S + w_2 M \\quad \\text{s.t.} \\quad p[0] = P_s,\\; p[T-1] = P_e,\\;
-    \\| p[t, i+1] - p[t, i] \\|_2 \\le l_0 \\;\\; \\forall t, i
+    \min_p \; w_1 S + w_2 M \quad \text{s.t.} \quad p[0] = P_s,\; p[T-1] = P_e,\;
+    \| p[t, i+1] - p[t, i] \|_2 \le l_0 \;\; \forall t, i
 
-    S = \\sum_{t=0}^{T-2} \\sum_{i=0}^{N-1} \\| p[t+1, i] - p[t, i] \\|^2, \\qquad
-    M = \\sum_{t=1}^{T-2} \\sum_{i=1}^{N-2} \\| p[t, i] - g[t, i] \\|^2
+    S = \sum_{t=0}^{T-2} \sum_{i=0}^{N-1} \| p[t+1, i] - p[t, i] \|^2, \qquad
+    M = \sum_{t=1}^{T-2} \sum_{i=1}^{N-2} \| p[t, i] - g[t, i] \|^2
 
 (Algorithm 1 of the paper, with the typos corrected as in ``shared/docs/scope-method.md``.)
 The problem is modelled in cvxpy with Parameters for the start, the target, the guide and the
@@ -16,11 +17,11 @@ it with Clarabel.
 
 import dataclasses
 import time
+import warnings
 
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
-
 from scope_ros import shapes
 
 
@@ -30,7 +31,8 @@ class PlanningError(RuntimeError):
 
 @dataclasses.dataclass
 class PlanResult:
-    """The outcome of one plan.
+    """
+    The outcome of one plan.
 
     Attributes
     ----------
@@ -58,27 +60,27 @@ class PlanResult:
 
     @property
     def success(self):
-        """Whether the plan is a certified optimum with a trajectory."""
+        """Tell whether the plan is a certified optimum with a trajectory."""
         return self.status == cp.OPTIMAL and self.trajectory is not None
 
     @property
     def length_errors(self):
-        """Length error of every planned shape, numpy.ndarray of shape (T,)."""
+        """Return the length error of every planned shape, an array of shape (T,)."""
         return shapes.length_error(self.trajectory, self.cable_length)
 
     @property
     def max_length_error(self):
-        """The paper's 'max error': the largest length error over all T shapes (m)."""
+        """Return the paper's 'max error': the largest length error over all T shapes (m)."""
         return float(self.length_errors.max())
 
     @property
     def smoothness(self):
-        """The smoothness S of the planned trajectory."""
+        """Return the smoothness S of the planned trajectory."""
         return shapes.smoothness(self.trajectory)
 
     @property
     def max_segment_lengths(self):
-        """Largest segment length of every planned shape, numpy.ndarray of shape (T,)."""
+        """Return the largest segment length of every planned shape, shape (T,)."""
         return shapes.segment_lengths(self.trajectory).max(axis=-1)
 
     def raise_for_status(self):
@@ -89,7 +91,8 @@ class PlanResult:
 
 
 def segment_length_bound(start, target, cable_length=None):
-    """Return l0: the cable's segment length L / (N - 1), widened to fit both hard shapes.
+    """
+    Return l0: the cable's segment length L / (N - 1), widened to fit both hard shapes.
 
     With start and target fixed, the cone constraints at t = 0 and t = T-1 hold only if no
     segment of either shape is longer than l0; shapes that were resampled from curves differ
@@ -98,7 +101,10 @@ def segment_length_bound(start, target, cable_length=None):
 
     Parameters
     ----------
-    start, target : array_like, shape (N, d)
+    start : array_like, shape (N, d)
+        The start shape.
+    target : array_like, shape (N, d)
+        The target shape.
     cable_length : float, optional
         L; the start shape's length by default.
 
@@ -130,7 +136,8 @@ def _difference_operators(num_points, num_steps):
 
 
 class ScopeProblem:
-    """The SCOPE problem for one size (N, T, d) and one pair of weights, compiled once.
+    """
+    The SCOPE problem for one size (N, T, d) and one pair of weights, compiled once.
 
     Parameters
     ----------
@@ -180,7 +187,7 @@ class ScopeProblem:
 
     @property
     def key(self):
-        """What this compiled problem is for: (N, T, d, w_smooth, w_guide)."""
+        """Return what this compiled problem is for: (N, T, d, w_smooth, w_guide)."""
         return (self.num_points, self.num_steps, self.dimension, self.w_smooth, self.w_guide)
 
     def _check(self, name, value, shape):
@@ -194,12 +201,15 @@ class ScopeProblem:
 
     def solve(self, start, target, guide=None, segment_length=None, cable_length=None,
               **solver_options):
-        """Plan from ``start`` to ``target``.
+        """
+        Plan from ``start`` to ``target``.
 
         Parameters
         ----------
-        start, target : array_like, shape (N, d)
-            The hard first and last shapes.
+        start : array_like, shape (N, d)
+            The hard first shape.
+        target : array_like, shape (N, d)
+            The hard last shape.
         guide : array_like, shape (T, N, d), optional
             The guide trajectory g; the linear interpolation of start and target by default.
             Only its interior steps and nodes enter the objective.
@@ -240,7 +250,10 @@ class ScopeProblem:
         self.segment_length.value = float(segment_length)
         compiled = not self._compiled
         try:
-            self.problem.solve(solver=cp.CLARABEL, **solver_options)
+            with warnings.catch_warnings():
+                # cvxpy warns of inaccurate solutions; the status below reports them as failures.
+                warnings.simplefilter('ignore', UserWarning)
+                self.problem.solve(solver=cp.CLARABEL, **solver_options)
             status = self.problem.status
         except cp.error.SolverError as error:
             status = f'solver error: {error}'
@@ -262,7 +275,8 @@ class ScopeProblem:
 
 
 class ScopePlanner:
-    """Plans with SCOPE, keeping one compiled :class:`ScopeProblem` per size and weights.
+    """
+    Plans with SCOPE, keeping one compiled :class:`ScopeProblem` per size and weights.
 
     Parameters
     ----------
@@ -294,7 +308,7 @@ class ScopePlanner:
 
     def plan(self, start, target, num_steps, guide=None, segment_length=None,
              cable_length=None, **solver_options):
-        """Plan T shapes from ``start`` (N, d) to ``target`` (N, d); see :meth:`ScopeProblem.solve`."""
+        """Plan T shapes from ``start`` (N, d) to ``target`` (N, d); see ScopeProblem.solve."""
         start = np.asarray(start, dtype=float)
         problem = self.problem(start.shape[0], num_steps, start.shape[1])
         return problem.solve(start, target, guide=guide, segment_length=segment_length,

@@ -1,4 +1,5 @@
-"""Send a target shape to the planner from the command line (``ros2 run scope_ros send_target``).
+"""
+Send a target shape to the planner from the command line (``ros2 run scope_ros send_target``).
 
 The target is a benchmark shape (placed as the benchmark places targets: shifted +0.1 m in x)
 or a file of points, published once on ``target_shape`` as nav_msgs/Path. By default the command
@@ -16,18 +17,16 @@ import argparse
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Path
 import numpy as np
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
-
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from nav_msgs.msg import Path
-from std_msgs.msg import Header
-
 from scope_ros import messages, tasks
 from scope_ros.planner_node import NODE_NAME as PLANNER_NAME, RELIABLE
+from std_msgs.msg import Header
 
 PLAN_STATUS = f'{PLANNER_NAME}: plan'
 

@@ -1,4 +1,5 @@
-"""Cable shapes as arrays: lengths, tangents, resampling, interpolation.
+"""
+Cable shapes as arrays: lengths, tangents, resampling, interpolation.
 
 A shape is an array of shape (N, d): N nodes of a polyline in d dimensions (d = 2 in the
 paper, 3 in space). A trajectory is an array of shape (T, N, d): T shapes in time order.
@@ -13,7 +14,8 @@ class ShapeError(ValueError):
 
 
 def as_shape(points, name='shape', min_points=3):
-    """Return ``points`` as a float (N, d) array after checking it can be planned from.
+    """
+    Return ``points`` as a float (N, d) array after checking it can be planned from.
 
     Parameters
     ----------
@@ -54,7 +56,8 @@ def as_shape(points, name='shape', min_points=3):
 
 
 def segments(shape):
-    """Segment vectors ``p[i+1] - p[i]`` of a shape (N, d) or trajectory (T, N, d).
+    """
+    Segment vectors ``p[i+1] - p[i]`` of a shape (N, d) or trajectory (T, N, d).
 
     Returns
     -------
@@ -66,7 +69,8 @@ def segments(shape):
 
 
 def segment_lengths(shape):
-    """Length of every segment of a shape (N, d) or of every shape of a trajectory (T, N, d).
+    """
+    Length of every segment of a shape (N, d) or of every shape of a trajectory (T, N, d).
 
     Returns
     -------
@@ -77,7 +81,8 @@ def segment_lengths(shape):
 
 
 def length(shape):
-    """Polyline length of a shape (N, d), or of each shape of a trajectory (T, N, d).
+    """
+    Polyline length of a shape (N, d), or of each shape of a trajectory (T, N, d).
 
     Returns
     -------
@@ -88,11 +93,13 @@ def length(shape):
 
 
 def length_error(shape, cable_length):
-    """Length error ``| L - sum_i |p[i+1] - p[i]| |`` of a shape or of each shape of a trajectory.
+    """
+    Length error ``| L - sum_i |p[i+1] - p[i]| |`` of a shape or of each shape of a trajectory.
 
     Parameters
     ----------
     shape : array_like, shape (N, d) or (T, N, d)
+        A shape or a trajectory.
     cable_length : float
         The cable's length L.
 
@@ -105,7 +112,8 @@ def length_error(shape, cable_length):
 
 
 def tangents(shape):
-    """Unit tangent at each node of a shape (N, d): segment directions, averaged inside.
+    """
+    Return the unit tangent at each node of a shape (N, d): segment directions, averaged inside.
 
     The end nodes take their end segment's direction, interior nodes the normalised sum of their
     two segments' directions.
@@ -122,11 +130,13 @@ def tangents(shape):
 
 
 def end_yaws(shape):
-    """Yaw (rad) of the two end segments, both pointing from node 0 towards node N-1.
+    """
+    Yaw (rad) of the two end segments, both pointing from node 0 towards node N-1.
 
     Parameters
     ----------
     shape : array_like, shape (N, d) or (T, N, d)
+        A shape or a trajectory.
 
     Returns
     -------
@@ -142,7 +152,8 @@ def end_yaws(shape):
 
 
 def resample(shape, num_points):
-    """Resample a polyline to ``num_points`` nodes at equal arc length along it.
+    """
+    Resample a polyline to ``num_points`` nodes at equal arc length along it.
 
     The first and last points are kept; the nodes in between lie on the input polyline. For a
     long input (e.g. 100,000 points) this costs O(M + num_points) in time and memory.
@@ -174,11 +185,15 @@ def resample(shape, num_points):
 
 
 def linear_interpolation(start, target, num_steps):
-    """Linear interpolation ``g[t] = (1 - t/(T-1)) start + t/(T-1) target``.
+    """
+    Linear interpolation ``g[t] = (1 - t/(T-1)) start + t/(T-1) target``.
 
     Parameters
     ----------
-    start, target : array_like, shape (N, d)
+    start : array_like, shape (N, d)
+        The shape at t = 0.
+    target : array_like, shape (N, d)
+        The shape at t = T - 1.
     num_steps : int
         T, the number of shapes including start and target (at least 2).
 
@@ -194,11 +209,15 @@ def linear_interpolation(start, target, num_steps):
 
 
 def shape_error(shape, reference):
-    """Node-by-node distance between two shapes: (mean, max) over nodes.
+    """
+    Node-by-node distance between two shapes: (mean, max) over nodes.
 
     Parameters
     ----------
-    shape, reference : array_like, shape (N, d)
+    shape : array_like, shape (N, d)
+        The shape measured.
+    reference : array_like, shape (N, d)
+        The shape it is compared with.
 
     Returns
     -------
@@ -211,9 +230,10 @@ def shape_error(shape, reference):
 
 
 def smoothness(trajectory):
-    """Smoothness S of a trajectory (T, N, d): the sum of squared node displacements per step.
+    r"""
+    Return the smoothness S of a trajectory (T, N, d): summed squared node displacements.
 
-    .. math:: S = \\sum_{t=0}^{T-2} \\sum_{i=0}^{N-1} \\| p[t+1, i] - p[t, i] \\|^2
+    .. math:: S = \sum_{t=0}^{T-2} \sum_{i=0}^{N-1} \| p[t+1, i] - p[t, i] \|^2
 
     Returns
     -------

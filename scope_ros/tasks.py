@@ -1,4 +1,5 @@
-"""The benchmark shapes and tasks of the paper, as the energy-based baseline's authors define them.
+"""
+The benchmark shapes and tasks of the paper, as the energy-based baseline's authors define them.
 
 Each named shape is a dense planar curve resampled to N nodes by the baseline's rule (walk along
 the dense samples; the next node is the first sample within 0.5 mm of the segment length from
@@ -54,7 +55,8 @@ def _dense_l(cable_length):
 
 
 def dense_curve(name, cable_length=CABLE_LENGTH):
-    """Return the dense planar curve of a benchmark shape.
+    """
+    Return the dense planar curve of a benchmark shape.
 
     Parameters
     ----------
@@ -89,7 +91,8 @@ SHAPE_NAMES = ('I', 'S', 'U', 'HSW', 'QSW', 'L')
 
 
 def resample_baseline(curve, num_points, segment_length, tolerance=RESAMPLE_TOLERANCE):
-    """Resample a dense curve by the baseline's walk.
+    """
+    Resample a dense curve by the baseline's walk.
 
     Node 0 is the curve's first point; each next node is the first later sample whose
     straight-line distance to the previous node is within ``tolerance`` of ``segment_length``.
@@ -97,6 +100,7 @@ def resample_baseline(curve, num_points, segment_length, tolerance=RESAMPLE_TOLE
     Parameters
     ----------
     curve : array_like, shape (M, d)
+        The dense curve.
     num_points : int
         N.
     segment_length : float
@@ -139,7 +143,8 @@ def _benchmark_shape(name, num_points, cable_length):
 
 
 def benchmark_shape(name, num_points=20, placement='none', cable_length=CABLE_LENGTH):
-    """Return a benchmark shape resampled to ``num_points`` nodes and placed as in a task.
+    """
+    Return a benchmark shape resampled to ``num_points`` nodes and placed as in a task.
 
     Parameters
     ----------
@@ -172,7 +177,8 @@ def benchmark_shape(name, num_points=20, placement='none', cable_length=CABLE_LE
 
 
 def task(name, num_points=20):
-    """Return a benchmark task's start and target shapes.
+    """
+    Return a benchmark task's start and target shapes.
 
     Parameters
     ----------

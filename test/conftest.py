@@ -1,0 +1,79 @@
+"""Shared test set-up: DDS kept on this machine, one rclpy Context per test."""
+
+import os
+import random
+import threading
+
+import pytest
+
+# DDS discovery stays on loopback, and the suite gets a domain of its own so that a demo or
+# another suite running on the machine does not talk to the nodes under test.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random().randint(10, 100)))
+
+WAIT = 20.0
+"""Seconds any test waits for a condition before failing (a bound, never a sleep)."""
+
+
+class Ros:
+    """Nodes of one test, spun by one executor on a thread, in the test's own Context."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes = []
+        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._thread.start()
+
+    def add(self, node):
+        """Spin ``node`` (created with ``context=ros.context``) and return it."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def node(self, name):
+        """Create, spin and return a plain helper node."""
+        from rclpy.node import Node
+        return self.add(Node(name, context=self.context))
+
+    def close(self):
+        """Stop spinning, destroy the nodes and shut the context down."""
+        self.executor.shutdown()
+        self._thread.join(timeout=WAIT)
+        for node in self.nodes:
+            node.destroy_node()
+        self.rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros():
+    """Yield a :class:`Ros` harness, closed after the test."""
+    harness = Ros()
+    try:
+        yield harness
+    finally:
+        harness.close()
+
+
+class Collector:
+    """Collects messages of one topic; tests wait on a predicate over what has arrived."""
+
+    def __init__(self):
+        self.messages = []
+        self._condition = threading.Condition()
+
+    def __call__(self, msg):
+        with self._condition:
+            self.messages.append(msg)
+            self._condition.notify_all()
+
+    def wait_for(self, predicate=lambda messages: len(messages) > 0, timeout=WAIT):
+        """Wait until ``predicate(messages)`` holds; return whether it did."""
+        with self._condition:
+            return self._condition.wait_for(lambda: predicate(self.messages), timeout)

@@ -1,0 +1,166 @@
+"""The core library without ROS: shapes, benchmark tasks, requests, the SCOPE problem."""
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+from scope_ros import request, scope, shapes, tasks
+from scope_ros.shapes import ShapeError
+
+
+def test_resample_keeps_ends_and_spaces_nodes_at_equal_arc_length():
+    # A right angle of two 1 m legs, densely sampled unevenly.
+    leg = np.linspace(0.0, 1.0, 7) ** 2
+    curve = np.vstack([np.column_stack([leg, 0 * leg]),
+                       np.column_stack([1 + 0 * leg[1:], leg[1:]])])
+    out = shapes.resample(curve, 5)
+    np.testing.assert_allclose(out, [[0, 0], [0.5, 0], [1, 0], [1, 0.5], [1, 1]], atol=1e-12)
+
+
+def test_resample_of_an_evenly_spaced_shape_is_the_shape():
+    start, _ = tasks.task('I->S')
+    np.testing.assert_allclose(shapes.resample(start, len(start)), start, atol=1e-9)
+
+
+def test_length_error_and_smoothness_of_known_shapes():
+    straight = np.column_stack([np.linspace(0, 1, 11), np.zeros(11)])
+    assert shapes.length(straight) == pytest.approx(1.0)
+    assert shapes.length_error(straight * 0.9, 1.0) == pytest.approx(0.1)
+    trajectory = np.stack([straight, straight + [0.0, 0.1], straight + [0.0, 0.3]])
+    assert shapes.smoothness(trajectory) == pytest.approx(11 * (0.1 ** 2 + 0.2 ** 2))
+    left, right = shapes.end_yaws(np.array([[0, 0], [0, 1], [1, 1], [1, 0]], float))
+    assert left == pytest.approx(np.pi / 2) and right == pytest.approx(-np.pi / 2)
+
+
+@pytest.mark.parametrize('points, reason', [
+    (np.zeros((0, 3)), 'has 0 points'),
+    (np.zeros((2, 3)), 'has 2 points'),
+    ([[0, 0, 0], [np.nan, 0, 0], [1, 0, 0]], 'non-finite coordinate at point 1'),
+    ([[0, 0, 0], [1, 0, 0], [1, 0, 0], [2, 0, 0]], 'zero-length segment between points 1'),
+])
+def test_as_shape_refuses_what_cannot_be_planned(points, reason):
+    with pytest.raises(ShapeError, match=reason):
+        shapes.as_shape(points, name='target shape')
+
+
+@pytest.mark.parametrize('name', tasks.SHAPE_NAMES)
+def test_benchmark_shapes_follow_the_baselines_resampling_rule(name):
+    shape = tasks.benchmark_shape(name, 20)
+    segment = tasks.CABLE_LENGTH / 19
+    assert shape.shape == (20, 2)
+    assert np.all(np.abs(shapes.segment_lengths(shape) - segment) <= tasks.RESAMPLE_TOLERANCE)
+
+
+def test_task_placement_mirrors_the_start_and_shifts_the_target():
+    start, target = tasks.task('QSW->L')
+    np.testing.assert_allclose(start * [1, -1], tasks.benchmark_shape('QSW', 20))
+    np.testing.assert_allclose(target - [0.1, 0.0], tasks.benchmark_shape('L', 20))
+    with pytest.raises(ValueError, match='unknown task'):
+        tasks.task('S->I')
+
+
+def test_prepare_resamples_and_refuses_a_target_of_another_length():
+    start, target = tasks.task('U->QSW')
+    as3d = np.column_stack([start, np.full(len(start), 0.25)])
+    dense = shapes.resample(np.column_stack([target, np.zeros(len(target))]), 200)
+    prepared = request.prepare(as3d, dense, 15, length_tolerance=0.01)
+    assert prepared.start.shape == prepared.target.shape == (15, 2)
+    assert prepared.plane_z == 0.25
+    assert prepared.cable_length == pytest.approx(shapes.length(prepared.start))
+    with pytest.raises(ShapeError, match=r'shorter by 0\.06\d\d m, beyond length_tolerance'):
+        request.prepare(as3d, dense * 0.9, 15, length_tolerance=0.01)
+
+
+# --- SCOPE against independent checks (scope-method.md sections 1-4) -------------------------
+
+def unconstrained_minimiser(start, target, guide, w_smooth, w_guide):
+    """Solve SCOPE without its cones: per node, a tridiagonal system in t (scope-method.md 1)."""
+    T, N, _ = guide.shape
+    out = np.empty_like(guide)
+    out[0], out[-1] = start, target
+    laplacian = 2.0 * np.eye(T - 2) - np.eye(T - 2, k=1) - np.eye(T - 2, k=-1)
+    for i in range(N):
+        weight = w_guide if 0 < i < N - 1 else 0.0
+        matrix = w_smooth * laplacian + weight * np.eye(T - 2)
+        rhs = weight * guide[1:-1, i].copy()
+        rhs[0] += w_smooth * start[i]
+        rhs[-1] += w_smooth * target[i]
+        out[1:-1, i] = np.linalg.solve(matrix, rhs)
+    return out
+
+
+@pytest.mark.parametrize('name', tuple(tasks.TASKS))
+def test_with_the_linear_guide_the_optimum_is_the_linear_interpolation(name):
+    start, target = tasks.task(name)
+    result = scope.ScopePlanner(w_smooth=1.0, w_guide=0.1).plan(start, target, 20)
+    assert result.success, result.status
+    interpolation = shapes.linear_interpolation(start, target, 20)
+    np.testing.assert_allclose(result.trajectory, interpolation, atol=1e-4)
+    # The paper's 'max error' of faithful SCOPE is that interpolation's compression.
+    assert result.max_length_error == pytest.approx(
+        shapes.length_error(interpolation, shapes.length(start)).max(), abs=1e-4)
+
+
+def test_a_feasible_guide_gives_the_unconstrained_minimiser():
+    start, target = tasks.task('QSW->HSW')
+    rng = np.random.default_rng(3)
+    guide = shapes.linear_interpolation(start, target, 12) + rng.normal(0, 5e-3, (12, 20, 2))
+    # A generous l0 keeps every cone inactive: the optimum is then the unconstrained minimiser.
+    l0 = 2.0 * tasks.CABLE_LENGTH / 19
+    result = scope.ScopePlanner(w_smooth=1.0, w_guide=2.0).plan(
+        start, target, 12, guide=guide, segment_length=l0)
+    assert result.success
+    expected = unconstrained_minimiser(start, target, guide, 1.0, 2.0)
+    assert shapes.segment_lengths(expected).max() < l0
+    np.testing.assert_allclose(result.trajectory, expected, atol=1e-5)
+
+
+def test_an_infeasible_guide_activates_the_cones_and_the_solution_respects_them():
+    start, target = tasks.task('I->S')
+    guide = shapes.linear_interpolation(start, target, 10)
+    guide[1:-1] *= 1.6            # stretched far beyond the cable's length
+    result = scope.ScopePlanner(w_smooth=1.0, w_guide=10.0).plan(start, target, 10, guide=guide)
+    assert result.success
+    unconstrained = unconstrained_minimiser(start, target, guide, 1.0, 10.0)
+    l0 = result.segment_length
+    assert shapes.segment_lengths(unconstrained).max() > 1.2 * l0   # the cones must bind
+    lengths = shapes.segment_lengths(result.trajectory)
+    assert lengths.max() <= l0 * (1 + 1e-6)
+    assert np.sum(lengths[1:-1] > l0 * (1 - 1e-4)) >= 10             # active segments
+    assert np.abs(result.trajectory - unconstrained).max() > 0.05
+
+
+def test_the_problem_is_dpp_and_a_second_solve_does_not_recompile():
+    planner = scope.ScopePlanner()
+    problem = planner.problem(20, 20, 2)
+    assert problem.problem.is_dpp()
+    first = planner.plan(*tasks.task('QSW->HSW'), 20)
+    program = problem.problem._cache.param_prog
+    assert program is not None and first.compiled
+    second = planner.plan(*tasks.task('U->QSW'), 20)
+    assert not second.compiled
+    assert problem.problem._cache.param_prog is program
+    assert planner.compilations == 1
+    np.testing.assert_allclose(second.trajectory[-1], tasks.task('U->QSW')[1], atol=1e-9)
+    planner.w_guide = 0.5                # other weights: one new problem, then reused again
+    planner.plan(*tasks.task('QSW->HSW'), 20)
+    planner.plan(*tasks.task('QSW->L'), 20)
+    assert planner.compilations == 2
+
+
+def test_anything_but_optimal_is_a_failure_with_its_reason():
+    start, target = tasks.task('QSW->L')
+    result = scope.ScopePlanner().plan(start, target, 20, max_iter=1)
+    assert not result.success and result.trajectory is None
+    assert result.status != cp.OPTIMAL and 'limit' in result.status
+    with pytest.raises(scope.PlanningError, match='SCOPE plan failed'):
+        result.raise_for_status()
+
+
+def test_bad_problem_data_is_refused_with_shapes_in_the_message():
+    start, target = tasks.task('QSW->HSW')
+    problem = scope.ScopeProblem(20, 10)
+    with pytest.raises(ValueError, match=r'target of shape \(19, 2\) does not match \(20, 2\)'):
+        problem.solve(start, target[:-1])
+    with pytest.raises(ValueError, match='longer than the segment length bound'):
+        problem.solve(start, target, segment_length=0.03)

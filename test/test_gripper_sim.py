@@ -1,0 +1,69 @@
+"""The mock gripper's simulation without ROS: waypoints, bounded speed, the ideal cable."""
+
+import numpy as np
+import pytest
+
+from scope_ros import shapes, tasks
+from scope_ros.gripper_sim import MockGripper, shape_at, SIDES
+
+STEP_NS = 100_000_000
+
+
+def plan_and_sim(max_speed=10.0):
+    start, target = tasks.task('QSW->HSW')
+    trajectory = shapes.linear_interpolation(start, target, 5)
+    sim = MockGripper(start, max_speed)
+    return trajectory, sim
+
+
+def send(sim, trajectory, k, stamp_ns=0):
+    for j, side in enumerate(SIDES):
+        node = 0 if j == 0 else -1
+        sim.add_waypoint(side, trajectory[k, node], 0.0, stamp_ns + k * STEP_NS)
+
+
+def test_shape_at_interpolates_between_steps():
+    trajectory = np.arange(3 * 2 * 2, dtype=float).reshape(3, 2, 2)
+    np.testing.assert_allclose(shape_at(trajectory, 0.5), 0.5 * (trajectory[0] + trajectory[1]))
+    np.testing.assert_allclose(shape_at(trajectory, 2.0), trajectory[2])
+    np.testing.assert_allclose(shape_at(trajectory, 9.0), trajectory[2])
+
+
+def test_the_ideal_cable_follows_the_plan_to_its_last_step():
+    trajectory, sim = plan_and_sim()
+    sim.set_plan(trajectory, 0, np.arange(5) * 0.1)
+    for k in range(5):
+        send(sim, trajectory, k)
+        sim.advance(0.1)
+    np.testing.assert_allclose(sim.shape, trajectory[-1], atol=1e-12)
+    assert sim.progress == 4
+
+
+def test_grippers_move_at_their_bounded_speed_and_the_cable_keeps_pace():
+    trajectory, sim = plan_and_sim(max_speed=0.01)
+    sim.set_plan(trajectory, 0, np.arange(5) * 0.1)
+    send(sim, trajectory, 1)
+    before = sim.poses[SIDES[1]].position.copy()
+    sim.advance(1.0)
+    moved = np.linalg.norm(sim.poses[SIDES[1]].position - before)
+    assert moved == pytest.approx(0.01)
+    assert 0.0 < sim.progress < 1.0
+    np.testing.assert_allclose(sim.shape, shape_at(trajectory, sim.progress))
+
+
+def test_waypoints_wait_for_their_plan_and_stale_ones_are_dropped():
+    trajectory, sim = plan_and_sim()
+    send(sim, trajectory, 2, stamp_ns=10 * STEP_NS)     # arrives before its plan
+    sim.advance(0.1)
+    np.testing.assert_allclose(sim.shape, trajectory[0])
+    sim.set_plan(trajectory, 10 * STEP_NS, np.arange(5) * 0.1)
+    send(sim, trajectory, 4, stamp_ns=0)                 # from an older plan: ignored
+    sim.advance(0.1)
+    assert sim.progress == 2
+    np.testing.assert_allclose(sim.shape, trajectory[2])
+
+
+def test_a_plan_for_another_cable_is_refused():
+    trajectory, sim = plan_and_sim()
+    with pytest.raises(ValueError, match='does not match the cable'):
+        sim.set_plan(trajectory[:, :10], 0, np.arange(5) * 0.1)

@@ -1,0 +1,82 @@
+"""
+What ``ros2 run`` uses after ``colcon build``: the installed executables, found by ament index.
+
+Run after ``make build`` (``make test`` does it), with ``install/setup.bash`` sourced so that
+AMENT_PREFIX_PATH holds the package, as on a ROS machine.
+"""
+
+import os
+import signal
+import subprocess
+
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from ament_index_python.packages import PackageNotFoundError
+from conftest import Collector, WAIT
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+from scope_ros import messages, tasks
+from scope_ros.planner_node import LATCHED, RELIABLE
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+EXECUTABLES = ('planner', 'mock_gripper', 'send_target', 'demo')
+
+
+@pytest.fixture(scope='module')
+def prefix():
+    try:
+        return get_package_prefix('scope_ros')
+    except PackageNotFoundError:
+        pytest.fail('scope_ros is not in the ament index: run `make test` (colcon build, then '
+                    'source install/setup.bash) so that AMENT_PREFIX_PATH holds it')
+
+
+@pytest.mark.parametrize('name', EXECUTABLES)
+def test_the_executables_are_where_ros2_run_looks(prefix, name):
+    path = os.path.join(prefix, 'lib', 'scope_ros', name)
+    assert os.path.isfile(path) and os.access(path, os.X_OK), path
+
+
+def test_the_package_share_holds_package_xml_and_the_config():
+    share = get_package_share_directory('scope_ros')
+    for name in ('package.xml', 'config/planner.yaml', 'config/mock_gripper.yaml'):
+        assert os.path.isfile(os.path.join(share, name)), name
+
+
+def test_the_installed_planner_comes_up_and_plans_a_target_from_send_target(ros, prefix):
+    lib = os.path.join(prefix, 'lib', 'scope_ros')
+    share = get_package_share_directory('scope_ros')
+    planner = subprocess.Popen(
+        [os.path.join(lib, 'planner'), '--ros-args', '--params-file',
+         os.path.join(share, 'config', 'planner.yaml'), '-p', 'step_duration:=0.01'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        node = ros.node('installed_test')
+        plans = Collector()
+        node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', plans, LATCHED)
+        start, target = tasks.task('QSW->HSW')
+        current_pub = node.create_publisher(Path, 'current_shape', RELIABLE)
+        path = messages.shape_to_path(start, Header(frame_id='world'))
+        # Stand in for a robot's perception: the current shape at 20 Hz.
+        node.create_timer(0.05, lambda: current_pub.publish(path))
+        sent = subprocess.run(
+            [os.path.join(lib, 'send_target'), '--shape', 'HSW', '--timeout', str(WAIT)],
+            capture_output=True, text=True, timeout=3 * WAIT)
+        assert sent.returncode == 0, sent.stdout + sent.stderr
+        assert 'send_target: planned (' in sent.stdout
+        assert plans.wait_for()
+        trajectory, _ = messages.trajectory_from_msg(plans.messages[-1])
+        np.testing.assert_allclose(trajectory[-1], target, atol=1e-5)
+    finally:
+        planner.send_signal(signal.SIGINT)
+        output, _ = planner.communicate(timeout=WAIT)
+    assert planner.returncode == 0, output
+    assert 'target 1: planned' in output
+
+
+def test_send_target_refuses_a_missing_file_before_touching_ros(prefix, tmp_path):
+    sent = subprocess.run(
+        [os.path.join(prefix, 'lib', 'scope_ros', 'send_target'), '--file',
+         str(tmp_path / 'nowhere.csv')], capture_output=True, text=True, timeout=WAIT)
+    assert sent.returncode == 1 and 'No such file' in sent.stderr

@@ -1,0 +1,191 @@
+"""The planner node in-process: parameters, outputs, refused requests."""
+
+import os
+import threading
+
+from conftest import Collector, WAIT
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from scope_ros import messages, planner_node, tasks
+from scope_ros.planner_node import LATCHED, PlannerNode, RELIABLE
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
+import yaml
+
+CONFIG = os.path.join(os.path.dirname(__file__), '..', 'config', 'planner.yaml')
+
+
+def wait_until(predicate, timeout=WAIT):
+    """Wait for a condition another thread makes true, checking it as events come in."""
+    event = threading.Event()
+    while not predicate():
+        if event.wait(0.01) or timeout <= 0:
+            return predicate()
+        timeout -= 0.01
+    return True
+
+
+class Client:
+    """A test node that publishes shapes and collects what the planner publishes."""
+
+    def __init__(self, ros):
+        self.node = ros.node('planner_test_client')
+        self.current_pub = self.node.create_publisher(Path, 'current_shape', RELIABLE)
+        self.target_pub = self.node.create_publisher(Path, 'target_shape', RELIABLE)
+        self.diagnostics = Collector()
+        self.trajectories = Collector()
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics,
+                                      RELIABLE)
+        self.node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory',
+                                      self.trajectories, LATCHED)
+
+    def statuses(self):
+        return [s for array in self.diagnostics.messages for s in array.status]
+
+    def send(self, planner, current=None, target=None, frame='world'):
+        """Publish the current shape (if given) until the planner has it, then the target."""
+        assert wait_until(lambda: self.target_pub.get_subscription_count() > 0
+                          and self.current_pub.get_subscription_count() > 0)
+        header = Header(frame_id=frame)
+        if current is not None:
+            path = messages.shape_to_path(np.asarray(current), header)
+            planner.current = None
+            assert wait_until(lambda: self.current_pub.publish(path) or planner.current)
+        count = len(self.statuses())
+        self.target_pub.publish(messages.shape_to_path(np.asarray(target), header))
+        assert self.diagnostics.wait_for(
+            lambda _: len(self.statuses()) > count), 'no outcome on /diagnostics'
+        return self.statuses()[-1]
+
+
+@pytest.fixture
+def planner(ros):
+    return ros.add(PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('step_duration', value=0.01)]))
+
+
+def test_parameters_are_declared_with_descriptions_and_ranges(ros, planner):
+    for spec in planner_node.PARAMETERS:
+        descriptor = planner.describe_parameter(spec.name)
+        assert descriptor.description == spec.description
+    assert planner.describe_parameter('num_points').integer_range[0].from_value == 3
+    assert planner.describe_parameter('w_smooth').floating_point_range[0].from_value > 0.0
+
+
+def test_config_file_holds_the_declared_defaults():
+    with open(CONFIG, encoding='utf-8') as stream:
+        values = yaml.safe_load(stream)['scope_planner']['ros__parameters']
+    assert values == {spec.name: spec.default for spec in planner_node.PARAMETERS}
+
+
+def test_a_params_file_sets_the_parameters(ros, tmp_path):
+    params = tmp_path / 'planner.yaml'
+    params.write_text('scope_planner:\n  ros__parameters:\n    num_steps: 7\n'
+                      '    w_guide: 0.25\n')
+    node = ros.add(PlannerNode(context=ros.context,
+                               cli_args=['--ros-args', '--params-file', str(params)]))
+    assert node.param('num_steps') == 7 and node.param('w_guide') == 0.25
+    assert node.param('num_points') == 20
+
+
+def set_parameter(ros, name, value):
+    """Set one planner parameter through its parameter service; return the result."""
+    client = ros.node('parameter_client').create_client(
+        SetParameters, f'/{planner_node.NODE_NAME}/set_parameters')
+    assert client.wait_for_service(timeout_sec=WAIT)
+    value_msg = ParameterValue()
+    if isinstance(value, str):
+        value_msg.type, value_msg.string_value = ParameterType.PARAMETER_STRING, value
+    else:
+        value_msg.type, value_msg.integer_value = ParameterType.PARAMETER_INTEGER, value
+    future = client.call_async(SetParameters.Request(
+        parameters=[ParameterMsg(name=name, value=value_msg)]))
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(WAIT)
+    return future.result().results[0]
+
+
+def test_the_parameter_service_refuses_invalid_values_with_a_reason(ros, planner):
+    result = set_parameter(ros, 'num_points', 2)
+    assert not result.successful and 'num_points' in result.reason
+    result = set_parameter(ros, 'guide', 'spline')
+    assert not result.successful
+    assert result.reason == "guide must be one of linear; got 'spline'"
+    assert planner.param('guide') == 'linear' and planner.param('num_points') == 20
+    assert set_parameter(ros, 'num_steps', 9).successful
+    assert planner.param('num_steps') == 9
+
+
+def test_a_plan_goes_out_on_every_topic_and_reaches_a_late_subscriber(ros, planner):
+    client = Client(ros)
+    start, target = tasks.task('U->QSW')
+    status = client.send(planner, start, target, frame='table')
+    assert status.level == DiagnosticStatus.OK, status.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert values['status'] == 'optimal'
+    assert float(values['max_length_error_m']) == pytest.approx(
+        planner.plan.max_length_error, abs=1e-6)
+
+    late = Collector()
+    grippers = Collector()
+    markers = Collector()
+    node = ros.node('late_subscriber')
+    node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', late, LATCHED)
+    node.create_subscription(MultiDOFJointTrajectory, 'gripper_trajectory', grippers, LATCHED)
+    node.create_subscription(MarkerArray, 'planned_shapes', markers, LATCHED)
+    assert late.wait_for() and grippers.wait_for() and markers.wait_for()
+
+    msg = late.messages[-1]
+    assert msg.header.frame_id == 'table'
+    assert msg.joint_names == [f'node_{i}' for i in range(20)]
+    trajectory, times = messages.trajectory_from_msg(msg)
+    np.testing.assert_allclose(times, 0.01 * np.arange(20))
+    np.testing.assert_allclose(trajectory[0], start, atol=1e-5)  # resampled
+    np.testing.assert_allclose(trajectory[-1], target, atol=1e-5)
+    gripper = grippers.messages[-1]
+    assert gripper.joint_names == ['left_gripper', 'right_gripper']
+    ends = [[p.transforms[0].translation.x, p.transforms[1].translation.y]
+            for p in gripper.points]
+    np.testing.assert_allclose(ends, np.column_stack([trajectory[:, 0, 0],
+                                                      trajectory[:, -1, 1]]), atol=1e-12)
+    first = gripper.points[0].transforms[0].rotation
+    segment = trajectory[0, 1] - trajectory[0, 0]
+    assert messages.quaternion_to_yaw(first) == pytest.approx(np.arctan2(segment[1], segment[0]))
+    strips = markers.messages[-1].markers
+    assert len(strips) == 21 and strips[0].action == strips[0].DELETEALL
+
+
+def bad_targets():
+    start, target = tasks.task('QSW->HSW')
+    nan = target.copy()
+    nan[4, 1] = np.nan
+    duplicate = np.insert(target, 5, target[5], axis=0)
+    return [
+        ('no current shape', None, target, 'no current_shape received yet'),
+        ('two poses', start, target[:2], 'target shape has 2 points; at least 3'),
+        ('NaN', start, nan, 'target shape has a non-finite coordinate at point 4'),
+        ('duplicate points', start, duplicate, 'zero-length segment between points 5 and 6'),
+        ('too long', start, target * 1.2, 'longer by 0.13'),
+    ]
+
+
+@pytest.mark.parametrize('case, current, target, reason', bad_targets(),
+                         ids=[case[0] for case in bad_targets()])
+def test_a_bad_request_gets_its_error_status_and_no_plan(
+        ros, planner, case, current, target, reason):
+    client = Client(ros)
+    status = client.send(planner, current, target)
+    assert status.level == DiagnosticStatus.ERROR
+    assert status.message.startswith('rejected: ') and reason in status.message
+    assert planner.plan is None and client.trajectories.messages == []
+    # The node lives on and plans the next valid request.
+    start, good = tasks.task('QSW->HSW')
+    assert client.send(planner, start, good).level == DiagnosticStatus.OK
+    assert client.trajectories.wait_for()

@@ -56,6 +56,7 @@ class PlannerNode(Node):
         self.current = None
         self.plan = None
         self.requests = 0
+        self.plans = 0
         self._stream = None
         self._stream_timer = None
 
@@ -73,6 +74,8 @@ class PlannerNode(Node):
         self.create_subscription(Path, 'current_shape', self._on_current,
                                  qos_profile_sensor_data)
         self.create_subscription(Path, 'target_shape', self._on_target, RELIABLE)
+        self._current_stamp = None
+        self.create_timer(1.0, self._report_state)
         self.get_logger().info('SCOPE planner ready: waiting for current_shape and target_shape')
 
     def param(self, name):
@@ -81,6 +84,25 @@ class PlannerNode(Node):
 
     def _on_current(self, msg):
         self.current = msg
+        self._current_stamp = self.get_clock().now()
+
+    def _report_state(self):
+        # Like diagnostic_updater's 1 Hz status: whether the planner can plan right now.
+        values = [('requests', self.requests), ('plans', self.plans),
+                  ('streaming', self._stream is not None)]
+        if self.current is None:
+            status = messages.diagnostic_status(
+                f'{NODE_NAME}: state', False, 'waiting for current_shape', values,
+                hardware_id=self.get_fully_qualified_name())
+            status.level = status.WARN
+        else:
+            age = (self.get_clock().now() - self._current_stamp).nanoseconds * 1e-9
+            status = messages.diagnostic_status(
+                f'{NODE_NAME}: state', True, 'ready', values + [
+                    ('current_shape_points', len(self.current.poses)),
+                    ('current_shape_age_s', f'{age:.3f}')],
+                hardware_id=self.get_fully_qualified_name())
+        self._publish_diagnostics(status)
 
     def _on_target(self, msg):
         self.requests += 1
@@ -95,6 +117,7 @@ class PlannerNode(Node):
             self._report(False, f'solver failed: {result.status}', values)
             return
         self.plan = result
+        self.plans += 1
         self._publish(result, prepared, frame_id)
         self._report(True, 'planned', values + [
             ('max_length_error_m', f'{result.max_length_error:.6f}'),
@@ -174,8 +197,11 @@ class PlannerNode(Node):
             self.get_logger().info(text)
         else:
             self.get_logger().error(text)
-        status = messages.diagnostic_status(f'{NODE_NAME}: plan', ok, message, values,
-                                            hardware_id=self.get_fully_qualified_name())
+        self._publish_diagnostics(messages.diagnostic_status(
+            f'{NODE_NAME}: plan', ok, message, values,
+            hardware_id=self.get_fully_qualified_name()))
+
+    def _publish_diagnostics(self, status):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_pub.publish(array)

@@ -116,17 +116,20 @@ def tangents(shape):
     Return the unit tangent at each node of a shape (N, d): segment directions, averaged inside.
 
     The end nodes take their end segment's direction, interior nodes the normalised sum of their
-    two segments' directions.
+    two segments' directions; a node with no direction gets a zero vector.
 
     Returns
     -------
     numpy.ndarray, shape (N, d)
 
     """
-    seg = segments(shape)
-    unit = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
-    node = np.concatenate([unit[:1], unit[:-1] + unit[1:], unit[-1:]], axis=0)
-    return node / np.linalg.norm(node, axis=-1, keepdims=True)
+    def normalised(vectors):
+        # A zero vector (duplicate points, a hairpin) has no direction: it stays zero.
+        norm = np.linalg.norm(vectors, axis=-1, keepdims=True)
+        return np.divide(vectors, norm, out=np.zeros_like(vectors), where=norm > 0.0)
+
+    unit = normalised(segments(shape))
+    return normalised(np.concatenate([unit[:1], unit[:-1] + unit[1:], unit[-1:]], axis=0))
 
 
 def end_yaws(shape):

@@ -12,6 +12,7 @@ import subprocess
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from ament_index_python.packages import PackageNotFoundError
 from conftest import Collector, WAIT
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
@@ -53,13 +54,17 @@ def test_the_installed_planner_comes_up_and_plans_a_target_from_send_target(ros,
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         node = ros.node('installed_test')
-        plans = Collector()
+        plans, diagnostics = Collector(), Collector()
         node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', plans, LATCHED)
+        node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics, RELIABLE)
         start, target = tasks.task('QSW->HSW')
         current_pub = node.create_publisher(Path, 'current_shape', RELIABLE)
         path = messages.shape_to_path(start, Header(frame_id='world'))
         # Stand in for a robot's perception: the current shape at 20 Hz.
         node.create_timer(0.05, lambda: current_pub.publish(path))
+        assert diagnostics.wait_for(lambda arrays: any(
+            s.name == 'scope_planner: state' and s.message == 'ready'
+            for a in arrays for s in a.status)), 'the planner never had a current shape'
         sent = subprocess.run(
             [os.path.join(lib, 'send_target'), '--shape', 'HSW', '--timeout', str(WAIT)],
             capture_output=True, text=True, timeout=3 * WAIT)

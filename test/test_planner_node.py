@@ -45,8 +45,9 @@ class Client:
         self.node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory',
                                       self.trajectories, LATCHED)
 
-    def statuses(self):
-        return [s for array in self.diagnostics.messages for s in array.status]
+    def statuses(self, name='scope_planner: plan'):
+        return [s for array in self.diagnostics.messages for s in array.status
+                if s.name == name]
 
     def send(self, planner, current=None, target=None, frame='world'):
         """Publish the current shape (if given) until the planner has it, then the target."""
@@ -189,3 +190,17 @@ def test_a_bad_request_gets_its_error_status_and_no_plan(
     start, good = tasks.task('QSW->HSW')
     assert client.send(planner, start, good).level == DiagnosticStatus.OK
     assert client.trajectories.wait_for()
+
+
+def test_the_state_diagnostic_says_whether_the_planner_can_plan(ros, planner):
+    client = Client(ros)
+    assert client.diagnostics.wait_for(lambda _: client.statuses('scope_planner: state'))
+    waiting = client.statuses('scope_planner: state')[-1]
+    assert waiting.level == DiagnosticStatus.WARN
+    assert waiting.message == 'waiting for current_shape'
+    start, target = tasks.task('I->S')
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    assert client.diagnostics.wait_for(lambda _: client.statuses('scope_planner: state')[-1]
+                                       .message == 'ready')
+    values = {kv.key: kv.value for kv in client.statuses('scope_planner: state')[-1].values}
+    assert values['plans'] == '1' and values['current_shape_points'] == '20'

@@ -1,6 +1,7 @@
 # Two commands do everything on a fresh machine (Debian 12, Python 3.11, PyPI reachable):
 #   make demo   venv + pinned dependencies + colcon build, then the closed-loop demo
 #   make test   the same set-up, then the whole test suite
+#   make benchmark   the same set-up, then the paper's comparison (BENCH_ARGS=--scaling ...)
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
@@ -10,7 +11,7 @@ export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 SETUP := source install/setup.bash
 
-.PHONY: setup build demo test clean
+.PHONY: setup build demo test benchmark clean
 
 $(VENV)/.installed: requirements.txt
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +29,9 @@ demo: build
 
 test: build
 	$(SETUP) && $(VENV)/bin/python -m pytest test $(PYTEST_ARGS)
+
+benchmark: build
+	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark $(BENCH_ARGS)
 
 clean:
 	rm -rf build install log output .pytest_cache

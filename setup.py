@@ -27,6 +27,7 @@ setup(
             'mock_gripper = scope_ros.mock_gripper_node:main',
             'send_target = scope_ros.send_target:main',
             'demo = scope_ros.demo:main',
+            'benchmark = scope_ros.benchmark:main',
         ],
     },
 )

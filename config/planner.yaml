@@ -7,5 +7,6 @@ scope_planner:
     w_smooth: 1.0           # w1: smoothness weight
     w_guide: 0.1            # w2: guide weight (the paper advises w1 >> w2)
     length_tolerance: 0.01  # m: largest target-length difference accepted
-    guide: linear           # guide trajectory of the interior nodes
+    guide: linear           # SCOPE guide: linear or angle
+    method: scope           # scope, or energy (the baseline, for comparison)
     solver_time_limit: 0.0  # s per plan; 0 = no limit

@@ -6,7 +6,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 
 
-def plot_plan(ax, trajectory, title='', executed=None, label='SCOPE', linestyle='-'):
+def plot_plan(ax, trajectory, title='', executed=None, label='SCOPE', linestyle='-',
+              ends=True):
     """
     Draw a plan (T, N, 2): start red, target blue, intermediate shapes green.
 
@@ -24,14 +25,18 @@ def plot_plan(ax, trajectory, title='', executed=None, label='SCOPE', linestyle=
         Legend name of the intermediate shapes.
     linestyle : str
         Line style of the intermediate shapes (dashed for a second method).
+    ends : bool
+        Whether to draw the start and the target (once per axes).
 
     """
     for t, shape in enumerate(trajectory[1:-1]):
         ax.plot(shape[:, 0], shape[:, 1], color='green', linestyle=linestyle, linewidth=0.8,
                 alpha=0.7, label=label if t == 0 else None)
-    ax.plot(*trajectory[0].T, 'o-', color='red', markersize=2.5, linewidth=1.8, label='start')
-    ax.plot(*trajectory[-1].T, 'o-', color='blue', markersize=2.5, linewidth=1.8,
-            label='target')
+    if ends:
+        ax.plot(*trajectory[0].T, 'o-', color='red', markersize=2.5, linewidth=1.8,
+                label='start')
+        ax.plot(*trajectory[-1].T, 'o-', color='blue', markersize=2.5, linewidth=1.8,
+                label='target')
     if executed is not None:
         ax.plot(*executed.T, '--', color='black', linewidth=1.2, label='executed (final)')
     ax.set_aspect('equal')

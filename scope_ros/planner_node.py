@@ -16,7 +16,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile
 from rclpy.qos import ReliabilityPolicy
-from scope_ros import messages, request
+from scope_ros import energy, messages, request
+from scope_ros.guides import GUIDES
 from scope_ros.node_parameters import declare, Spec
 from scope_ros.scope import ScopePlanner
 from scope_ros.shapes import ShapeError
@@ -35,7 +36,11 @@ PARAMETERS = (
     Spec('w_guide', 0.1, 'w2: weight of the guide term M', 0.0, 1e6),
     Spec('length_tolerance', 0.01,
          'largest difference (m) between the target length and the cable length', 0.0, 1.0),
-    Spec('guide', 'linear', 'guide trajectory of the interior nodes', choices=('linear',)),
+    Spec('guide', 'linear', 'SCOPE guide: linear (interpolation of every node) or angle '
+         '(segment angles turned from start to target)', choices=tuple(GUIDES)),
+    Spec('method', 'scope', 'planning method: scope (the convex problem) or energy (the '
+         'energy-based baseline, for comparison; planar, seconds per plan)',
+         choices=('scope', 'energy')),
     Spec('solver_time_limit', 0.0, 'Clarabel time limit per plan (s); 0 = none', 0.0, 3600.0),
 )
 
@@ -112,6 +117,7 @@ class PlannerNode(Node):
             self._report(False, f'rejected: {error}')
             return
         values = [('solve_time_s', f'{result.solve_time:.6f}'), ('status', result.status),
+                  ('method', self.param('method')), ('solve_path', result.solve_path),
                   ('compiled', result.compiled)]
         if not result.success:
             self._report(False, f'solver failed: {result.status}', values)
@@ -134,11 +140,16 @@ class PlannerNode(Node):
         prepared = request.prepare(
             messages.path_to_points(current), messages.path_to_points(target_msg),
             self.param('num_points'), self.param('length_tolerance'))
+        num_steps = self.param('num_steps')
+        if self.param('method') == 'energy':
+            result = energy.plan(prepared.start, prepared.target).to_plan_result(num_steps)
+            return prepared, result, target_msg.header.frame_id or current.header.frame_id
         self.scope.w_smooth, self.scope.w_guide = self.param('w_smooth'), self.param('w_guide')
         options = {}
         if self.param('solver_time_limit') > 0.0:
             options['time_limit'] = self.param('solver_time_limit')
-        result = self.scope.plan(prepared.start, prepared.target, self.param('num_steps'),
+        guide = GUIDES[self.param('guide')](prepared.start, prepared.target, num_steps)
+        result = self.scope.plan(prepared.start, prepared.target, num_steps, guide=guide,
                                  cable_length=prepared.cable_length, **options)
         return prepared, result, target_msg.header.frame_id or current.header.frame_id
 

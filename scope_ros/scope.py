@@ -12,7 +12,8 @@ SCOPE: the convex shape-trajectory problem of the paper, compiled once and re-so
 (Algorithm 1 of the paper, with the typos corrected as in ``shared/docs/scope-method.md``.)
 The problem is modelled in cvxpy with Parameters for the start, the target, the guide and the
 segment length, so it compiles once per (N, T, d, w1, w2) and every later plan only re-solves
-it with Clarabel.
+it with Clarabel. Before the conic solve, exact shortcuts that the problem's structure allows
+(scope-method.md, 1-4) are tried; each answer they give is certified optimal.
 """
 
 import dataclasses
@@ -23,6 +24,10 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 from scope_ros import shapes
+
+
+SUCCESS_STATUSES = (cp.OPTIMAL, 'converged')
+"""Statuses of a successful plan: SCOPE's certified optimum, the energy baseline's convergence."""
 
 
 class PlanningError(RuntimeError):
@@ -47,7 +52,9 @@ class PlanResult:
     segment_length : float
         l0 (m), the bound on every segment.
     compiled : bool
-        True when this call compiled the problem (the first plan for its size and weights).
+        True when this call compiled a conic problem (its first use for this size and weights).
+    solve_path : str
+        Which of :data:`SOLVE_PATHS` gave the answer.
 
     """
 
@@ -57,11 +64,12 @@ class PlanResult:
     cable_length: float
     segment_length: float
     compiled: bool = False
+    solve_path: str = 'full'
 
     @property
     def success(self):
-        """Tell whether the plan is a certified optimum with a trajectory."""
-        return self.status == cp.OPTIMAL and self.trajectory is not None
+        """Tell whether the plan succeeded: a certified optimum (or a converged baseline)."""
+        return self.status in SUCCESS_STATUSES and self.trajectory is not None
 
     @property
     def length_errors(self):
@@ -135,6 +143,49 @@ def _difference_operators(num_points, num_steps):
     return along_time, along_cable, guided
 
 
+def _node_solvers(num_steps, w_smooth, w_guide):
+    """
+    Return the exact per-node minimisers of the objective without cones (scope-method.md 1).
+
+    For one node's coordinates over the interior steps, the objective is minimised by the
+    solution of ``(w1 L + w2 I) x = w2 g + w1 (boundary terms)``, L the path Laplacian in t with
+    Dirichlet ends. The matrix is the same for every guided node (and, with w2 = 0, for the two
+    end nodes), so its inverse is formed once and a plan costs one small matrix product.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(guided, unguided)``, each (T - 2, T) mapping [start, guide[1:T-1], target] of a node
+        (guide weight 0 for unguided) to its interior positions.
+
+    """
+    n = num_steps - 2
+    laplacian = 2.0 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1)
+
+    def solver(w_g):
+        inverse = np.linalg.inv(w_smooth * laplacian + w_g * np.eye(n))
+        rhs = np.zeros((n, n + 2))
+        rhs[0, 0] = w_smooth                      # p[0] enters the first interior row
+        rhs[-1, -1] = w_smooth                    # p[T-1] enters the last interior row
+        rhs[:, 1:-1] = w_g * np.eye(n)
+        return inverse @ rhs
+
+    return solver(w_guide), solver(0.0)
+
+
+SOLVE_PATHS = ('auto', 'closed_form', 'end_cones', 'full')
+"""
+How :meth:`ScopeProblem.solve` may reach the optimum.
+
+``'closed_form'``: the unconstrained minimiser, exact when it satisfies every cone (convex
+objective, KKT with zero multipliers). ``'end_cones'``: the problem with only the two end
+segments' cones, which separates into per-node closed forms and one small conic problem on the
+two end pairs of nodes; exact when its solution satisfies every cone (it is a relaxation of
+SCOPE). ``'full'``: the whole conic problem. ``'auto'`` tries them in that order and returns the
+first certified answer.
+"""
+
+
 class ScopeProblem:
     """
     The SCOPE problem for one size (N, T, d) and one pair of weights, compiled once.
@@ -147,9 +198,12 @@ class ScopeProblem:
         T, shapes in the trajectory including start and target (at least 3).
     dimension : int
         d, 2 or 3.
-    w_smooth, w_guide : float
-        w1 and w2. They are compiled in rather than Parameters because ``w * sum_squares(...)``
-        of an expression holding Parameters is not DPP; changing them builds a new problem.
+    w_smooth : float
+        w1 (> 0).
+    w_guide : float
+        w2 (>= 0). Both weights are compiled in rather than Parameters because
+        ``w * sum_squares(...)`` of an expression holding Parameters is not DPP; changing them
+        builds a new problem.
 
     """
 
@@ -163,17 +217,23 @@ class ScopeProblem:
         if w_smooth <= 0.0 or w_guide < 0.0:
             raise ValueError(
                 f'w_smooth must be > 0 and w_guide >= 0, got {w_smooth} and {w_guide}')
-        N, T, d = self.num_points, self.num_steps, self.dimension = (
+        self.num_points, self.num_steps, self.dimension = (
             int(num_points), int(num_steps), int(dimension))
         self.w_smooth, self.w_guide = float(w_smooth), float(w_guide)
+        self._guided, self._unguided = _node_solvers(self.num_steps, self.w_smooth,
+                                                     self.w_guide)
+        self._build_full()
+        self._build_end_pairs()
+        self._compiled = set()
 
+    def _build_full(self):
+        N, T, d = self.num_points, self.num_steps, self.dimension
         self.start = cp.Parameter((N, d), name='start')
         self.target = cp.Parameter((N, d), name='target')
         self.guide = cp.Parameter(((T - 2) * (N - 2), d), name='guide')
         self.segment_length = cp.Parameter(nonneg=True, name='segment_length')
         # Only the interior steps are variables: the hard start and target enter as data.
         self.interior = cp.Variable(((T - 2) * N, d), name='interior')
-
         along_time, along_cable, guided = _difference_operators(N, T)
         stacked = cp.vstack([self.start, self.interior, self.target])
         smooth = cp.sum_squares(along_time @ stacked)
@@ -181,9 +241,31 @@ class ScopeProblem:
         objective = cp.Minimize(self.w_smooth * smooth + self.w_guide * guide)
         cones = [cp.norm(along_cable @ self.interior, 2, axis=1) <= self.segment_length]
         self.problem = cp.Problem(objective, cones)
-        self._compiled = False
         if not self.problem.is_dpp():
             raise AssertionError('the SCOPE problem must be DPP to be compiled once')
+
+    def _build_end_pairs(self):
+        """Build the relaxation's conic part: nodes (0, 1) and (N-2, N-1), the end cones only."""
+        T, d = self.num_steps, self.dimension
+        self._pair_data = []       # per end: (end node, neighbour) boundary values and guide
+        self._pair_vars = []
+        smooth, guide, cones = 0, 0, []
+        time_diff = sp.diags([-1.0, 1.0], [0, 1], shape=(T - 1, T), format='csr')
+        self._pair_l0 = cp.Parameter(nonneg=True, name='segment_length')
+        for _ in range(2):
+            ends = cp.Parameter((4, d), name='boundary')  # end@0, end@T-1, nbr@0, nbr@T-1
+            nbr_guide = cp.Parameter((T - 2, d), name='neighbour_guide')
+            end = cp.Variable((T - 2, d))
+            nbr = cp.Variable((T - 2, d))
+            for node, first, last in ((end, 0, 1), (nbr, 2, 3)):
+                path = cp.vstack([ends[first:first + 1], node, ends[last:last + 1]])
+                smooth += cp.sum_squares(time_diff @ path)
+            guide += cp.sum_squares(nbr - nbr_guide)
+            cones.append(cp.norm(nbr - end, 2, axis=1) <= self._pair_l0)
+            self._pair_data.append((ends, nbr_guide))
+            self._pair_vars.append((end, nbr))
+        self.end_problem = cp.Problem(
+            cp.Minimize(self.w_smooth * smooth + self.w_guide * guide), cones)
 
     @property
     def key(self):
@@ -200,7 +282,7 @@ class ScopeProblem:
         return value
 
     def solve(self, start, target, guide=None, segment_length=None, cable_length=None,
-              **solver_options):
+              path='auto', **solver_options):
         """
         Plan from ``start`` to ``target``.
 
@@ -217,16 +299,21 @@ class ScopeProblem:
             l0; :func:`segment_length_bound` of the two shapes by default.
         cable_length : float, optional
             L for the length errors; the start shape's length by default.
+        path : str
+            One of :data:`SOLVE_PATHS`; ``'auto'`` (the default) returns the first certified
+            optimum of the exact shortcuts, and solves the full problem only when they fail.
         **solver_options
             Passed to Clarabel (e.g. ``time_limit``, ``max_iter``).
 
         Returns
         -------
         PlanResult
-            ``success`` is True only for an OPTIMAL solver status.
+            ``success`` is True only for a certified optimum (OPTIMAL status).
 
         """
         N, T, d = self.num_points, self.num_steps, self.dimension
+        if path not in SOLVE_PATHS:
+            raise ValueError(f'path must be one of {", ".join(SOLVE_PATHS)}; got {path!r}')
         start = self._check('start', start, (N, d))
         target = self._check('target', target, (N, d))
         if guide is None:
@@ -244,34 +331,118 @@ class ScopeProblem:
                     f'bound {segment_length:.6f} m: no plan can hold it')
 
         begin = time.perf_counter()
-        self.start.value = start
-        self.target.value = target
-        self.guide.value = guide[1:T - 1, 1:N - 1].reshape(-1, d)
-        self.segment_length.value = float(segment_length)
-        compiled = not self._compiled
+        compiled = False
+        trajectory, status, used = None, None, path
+        if path in ('auto', 'closed_form'):
+            trajectory = self._closed_form(start, target, guide)
+            used = 'closed_form'
+            status = self._certify(trajectory, segment_length)
+        if status != cp.OPTIMAL and path in ('auto', 'end_cones') and N >= 4:
+            if trajectory is None:
+                trajectory = self._closed_form(start, target, guide)
+            compiled |= 'end_cones' not in self._compiled
+            trajectory, status = self._end_cones(trajectory, start, target, guide,
+                                                 segment_length, solver_options)
+            used = 'end_cones'
+            if status == cp.OPTIMAL:
+                status = self._certify(trajectory, segment_length)
+        if status != cp.OPTIMAL and path in ('auto', 'full'):
+            compiled |= 'full' not in self._compiled
+            trajectory, status = self._full(start, target, guide, segment_length,
+                                            solver_options)
+            used = 'full'
+        if status != cp.OPTIMAL:
+            trajectory = None
+        return PlanResult(trajectory=trajectory, status=status,
+                          solve_time=time.perf_counter() - begin,
+                          cable_length=float(cable_length),
+                          segment_length=float(segment_length), compiled=compiled,
+                          solve_path=used)
+
+    def _closed_form(self, start, target, guide):
+        """Return the unconstrained minimiser, (T, N, d): one matrix product per node kind."""
+        N, T, d = self.num_points, self.num_steps, self.dimension
+        data = np.concatenate([start[None], guide[1:T - 1], target[None]])   # (T, N, d)
+        trajectory = np.empty((T, N, d))
+        trajectory[0], trajectory[-1] = start, target
+        flat = data.reshape(T, N * d)
+        inner = slice(d, (N - 1) * d)
+        interior = np.empty((T - 2, N * d))
+        interior[:, inner] = self._guided @ flat[:, inner]
+        for node in (0, N - 1):
+            columns = slice(node * d, (node + 1) * d)
+            interior[:, columns] = self._unguided @ flat[:, columns]
+        trajectory[1:T - 1] = interior.reshape(T - 2, N, d)
+        return trajectory
+
+    @staticmethod
+    def _certify(trajectory, segment_length):
+        """Return OPTIMAL if every segment holds its cone, else a reason (for the next path)."""
+        longest = shapes.segment_lengths(trajectory[1:-1]).max()
+        if longest <= segment_length * (1.0 + CONE_TOLERANCE):
+            return cp.OPTIMAL
+        return f'a segment of {longest:.6f} m exceeds l0 = {segment_length:.6f} m'
+
+    def _solve_cvxpy(self, problem, name, solver_options):
         try:
             with warnings.catch_warnings():
-                # cvxpy warns of inaccurate solutions; the status below reports them as failures.
+                # cvxpy warns of inaccurate solutions; the status reports them as failures.
                 warnings.simplefilter('ignore', UserWarning)
-                self.problem.solve(solver=cp.CLARABEL, **solver_options)
-            status = self.problem.status
+                problem.solve(solver=cp.CLARABEL, **{**CLARABEL_SETTINGS, **solver_options})
+            status = problem.status
         except cp.error.SolverError as error:
             status = f'solver error: {error}'
-        self._compiled = True
-        trajectory = None
-        if status == cp.OPTIMAL:
-            trajectory = np.concatenate(
-                [start[None], self.interior.value.reshape(T - 2, N, d), target[None]])
-        elif status in cp.settings.INF_OR_UNB:
+        self._compiled.add(name)
+        if status in cp.settings.INF_OR_UNB:
             status = f'{status} (no trajectory satisfies the constraints)'
         elif status in cp.settings.INACCURATE:
             status = f'{status} (the solver stopped before certifying an optimum)'
         elif status == cp.USER_LIMIT:
             status = f'{status} (a solver limit, such as time_limit, was hit)'
-        return PlanResult(trajectory=trajectory, status=str(status),
-                          solve_time=time.perf_counter() - begin,
-                          cable_length=float(cable_length),
-                          segment_length=float(segment_length), compiled=compiled)
+        return str(status)
+
+    def _end_cones(self, trajectory, start, target, guide, segment_length, solver_options):
+        """Solve the relaxation with the end cones only, on top of the closed-form interior."""
+        N, T = self.num_points, self.num_steps
+        trajectory = trajectory.copy()
+        self._pair_l0.value = float(segment_length)
+        for (ends, nbr_guide), (end_node, nbr_node) in zip(self._pair_data, ((0, 1),
+                                                                             (N - 1, N - 2))):
+            ends.value = np.stack([start[end_node], target[end_node], start[nbr_node],
+                                   target[nbr_node]])
+            nbr_guide.value = guide[1:T - 1, nbr_node]
+        status = self._solve_cvxpy(self.end_problem, 'end_cones', solver_options)
+        if status == cp.OPTIMAL:
+            for (end, nbr), (end_node, nbr_node) in zip(self._pair_vars, ((0, 1),
+                                                                          (N - 1, N - 2))):
+                trajectory[1:T - 1, end_node] = end.value
+                trajectory[1:T - 1, nbr_node] = nbr.value
+        return trajectory, status
+
+    def _full(self, start, target, guide, segment_length, solver_options):
+        N, T, d = self.num_points, self.num_steps, self.dimension
+        self.start.value = start
+        self.target.value = target
+        self.guide.value = guide[1:T - 1, 1:N - 1].reshape(-1, d)
+        self.segment_length.value = float(segment_length)
+        status = self._solve_cvxpy(self.problem, 'full', solver_options)
+        trajectory = None
+        if status == cp.OPTIMAL:
+            trajectory = np.concatenate(
+                [start[None], self.interior.value.reshape(T - 2, N, d), target[None]])
+        return trajectory, status
+
+
+CLARABEL_SETTINGS = {'tol_gap_abs': 1e-9, 'tol_gap_rel': 1e-9, 'tol_feas': 1e-9}
+"""
+Clarabel's tolerances here: 100 times tighter than its defaults.
+
+With the defaults the interior-point answer stays about 1e-5 m inside nearly active cones;
+with these it is within 5e-6 m of the exact optimum at one more iteration.
+"""
+
+CONE_TOLERANCE = 1e-7
+"""Relative slack on l0 when certifying a shortcut's answer (Clarabel's own is about 1e-8)."""
 
 
 class ScopePlanner:
@@ -280,8 +451,10 @@ class ScopePlanner:
 
     Parameters
     ----------
-    w_smooth, w_guide : float
-        w1 and w2.
+    w_smooth : float
+        w1.
+    w_guide : float
+        w2.
     cache_size : int
         How many compiled problems to keep (least recently used dropped first).
 
@@ -295,7 +468,7 @@ class ScopePlanner:
         self.compilations = 0
 
     def problem(self, num_points, num_steps, dimension):
-        """Return the compiled problem for (N, T, d) and the current weights, building it once."""
+        """Return the problem for (N, T, d) and the current weights, building it once."""
         key = (int(num_points), int(num_steps), int(dimension), self.w_smooth, self.w_guide)
         problem = self._problems.pop(key, None)
         if problem is None:
@@ -307,9 +480,9 @@ class ScopePlanner:
         return problem
 
     def plan(self, start, target, num_steps, guide=None, segment_length=None,
-             cable_length=None, **solver_options):
+             cable_length=None, path='auto', **solver_options):
         """Plan T shapes from ``start`` (N, d) to ``target`` (N, d); see ScopeProblem.solve."""
         start = np.asarray(start, dtype=float)
         problem = self.problem(start.shape[0], num_steps, start.shape[1])
         return problem.solve(start, target, guide=guide, segment_length=segment_length,
-                             cable_length=cable_length, **solver_options)
+                             cable_length=cable_length, path=path, **solver_options)

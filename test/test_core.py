@@ -133,24 +133,24 @@ def test_an_infeasible_guide_activates_the_cones_and_the_solution_respects_them(
 def test_the_problem_is_dpp_and_a_second_solve_does_not_recompile():
     planner = scope.ScopePlanner()
     problem = planner.problem(20, 20, 2)
-    assert problem.problem.is_dpp()
-    first = planner.plan(*tasks.task('QSW->HSW'), 20)
+    assert problem.problem.is_dpp() and problem.end_problem.is_dpp()
+    first = planner.plan(*tasks.task('QSW->HSW'), 20, path='full')
     program = problem.problem._cache.param_prog
-    assert program is not None and first.compiled
-    second = planner.plan(*tasks.task('U->QSW'), 20)
+    assert program is not None and first.compiled and first.solve_path == 'full'
+    second = planner.plan(*tasks.task('U->QSW'), 20, path='full')
     assert not second.compiled
     assert problem.problem._cache.param_prog is program
     assert planner.compilations == 1
     np.testing.assert_allclose(second.trajectory[-1], tasks.task('U->QSW')[1], atol=1e-9)
     planner.w_guide = 0.5                # other weights: one new problem, then reused again
-    planner.plan(*tasks.task('QSW->HSW'), 20)
-    planner.plan(*tasks.task('QSW->L'), 20)
+    planner.plan(*tasks.task('QSW->HSW'), 20, path='full')
+    planner.plan(*tasks.task('QSW->L'), 20, path='full')
     assert planner.compilations == 2
 
 
 def test_anything_but_optimal_is_a_failure_with_its_reason():
     start, target = tasks.task('QSW->L')
-    result = scope.ScopePlanner().plan(start, target, 20, max_iter=1)
+    result = scope.ScopePlanner().plan(start, target, 20, path='full', max_iter=1)
     assert not result.success and result.trajectory is None
     assert result.status != cp.OPTIMAL and 'limit' in result.status
     with pytest.raises(scope.PlanningError, match='SCOPE plan failed'):

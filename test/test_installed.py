@@ -21,7 +21,7 @@ from scope_ros.planner_node import LATCHED, RELIABLE
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-EXECUTABLES = ('planner', 'mock_gripper', 'send_target', 'demo')
+EXECUTABLES = ('planner', 'mock_gripper', 'send_target', 'demo', 'benchmark')
 
 
 @pytest.fixture(scope='module')

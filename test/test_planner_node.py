@@ -11,7 +11,7 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from scope_ros import messages, planner_node, tasks
+from scope_ros import guides, messages, planner_node, scope, tasks
 from scope_ros.planner_node import LATCHED, PlannerNode, RELIABLE
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -118,7 +118,7 @@ def test_the_parameter_service_refuses_invalid_values_with_a_reason(ros, planner
     assert not result.successful and 'num_points' in result.reason
     result = set_parameter(ros, 'guide', 'spline')
     assert not result.successful
-    assert result.reason == "guide must be one of linear; got 'spline'"
+    assert result.reason == "guide must be one of linear, angle; got 'spline'"
     assert planner.param('guide') == 'linear' and planner.param('num_points') == 20
     assert set_parameter(ros, 'num_steps', 9).successful
     assert planner.param('num_steps') == 9
@@ -204,3 +204,25 @@ def test_the_state_diagnostic_says_whether_the_planner_can_plan(ros, planner):
                                        .message == 'ready')
     values = {kv.key: kv.value for kv in client.statuses('scope_planner: state')[-1].values}
     assert values['plans'] == '1' and values['current_shape_points'] == '20'
+
+
+@pytest.mark.parametrize('method, guide', [('scope', 'angle'), ('energy', 'linear')])
+def test_the_guide_and_the_method_are_selectable(ros, method, guide):
+    planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('step_duration', value=0.01), Parameter('num_points', value=10),
+        Parameter('method', value=method), Parameter('guide', value=guide)]))
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW', 10)
+    status = client.send(planner, start, target)
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert values['method'] == method
+    assert values['solve_path'] == ('energy' if method == 'energy' else 'closed_form')
+    if method == 'scope':
+        # The node's plan is the core's with this guide, and not the one with the other.
+        plans = {name: scope.ScopePlanner().plan(start, target, 20, guide=make(
+            start, target, 20)).trajectory for name, make in guides.GUIDES.items()}
+        np.testing.assert_allclose(planner.plan.trajectory, plans[guide], atol=1e-5)
+        assert np.abs(planner.plan.trajectory - plans['linear']).max() > 1e-3
+    else:
+        assert np.abs(planner.plan.trajectory[-1] - target).mean() < 5e-3

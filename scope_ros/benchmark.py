@@ -1,0 +1,363 @@
+"""
+The paper's comparison, measured here (``ros2 run scope_ros benchmark``; ``make benchmark``).
+
+Runs SCOPE (both guides) and the energy-based baseline on the paper's four tasks, side by side
+in one process, and writes a table in the paper's layout with the paper's numbers beside ours
+(CSV and Markdown), and per task a figure like the paper's Figure 3. SCOPE is timed three ways:
+as this package plans (exact shortcuts, then the compiled problem), the compiled cvxpy problem
+alone, and the plain way a user would write it (a cvxpy problem built anew for each call).
+``--scaling`` measures time and peak memory per plan over N x T. Timing covers the planning
+call only, after a warm-up call, with a monotonic clock (time.perf_counter).
+"""
+
+import argparse
+import csv
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+import warnings
+
+import cvxpy as cp
+import numpy as np
+
+from scope_ros import energy, guides, shapes, tasks
+from scope_ros.scope import CLARABEL_SETTINGS, ScopePlanner, segment_length_bound
+
+PAPER = {
+    # task: (SCOPE time s, SCOPE max error cm, energy time s, energy max error cm), Table 1.
+    'QSW->HSW': (2.4, 0.7, 22.73, 0.7),
+    'I->S': (1.52, 5.2, 59.13, 0.7),
+    'U->QSW': (1.4, 1.6, 31.91, 0.8),
+    'QSW->L': (3.01, 2.8, 187.52, 0.7),
+}
+"""The paper's Table 1 (MATLAB R2024a, CVX + SDPT3 and fmincon, i7-9700K)."""
+
+SCALING_N = (20, 50, 100, 200)
+SCALING_T = (20, 50, 100)
+
+
+def plain_scope(start, target, guide, num_steps, w_smooth, w_guide, segment_length):
+    """
+    Solve SCOPE the plain way: build the cvxpy problem for this call, solve it with Clarabel.
+
+    Parameters
+    ----------
+    start : numpy.ndarray, shape (N, d)
+        The hard first shape.
+    target : numpy.ndarray, shape (N, d)
+        The hard last shape.
+    guide : numpy.ndarray, shape (T, N, d)
+        The guide trajectory.
+    num_steps : int
+        T.
+    w_smooth : float
+        w1.
+    w_guide : float
+        w2.
+    segment_length : float
+        l0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (T, N, d), or None if the status is not optimal
+
+    """
+    T = num_steps
+    p = [cp.Variable(start.shape) for _ in range(T)]
+    constraints = [p[0] == start, p[-1] == target]
+    # The cones of the fixed start and target are checks on data, not constraints; written as
+    # constraints they leave no strictly feasible point when a segment is exactly l0 long.
+    constraints += [cp.norm(p[t][1:] - p[t][:-1], 2, axis=1) <= segment_length
+                    for t in range(1, T - 1)]
+    smooth = sum(cp.sum_squares(p[t + 1] - p[t]) for t in range(T - 1))
+    guided = sum(cp.sum_squares(p[t][1:-1] - guide[t][1:-1]) for t in range(1, T - 1))
+    problem = cp.Problem(cp.Minimize(w_smooth * smooth + w_guide * guided), constraints)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)
+        problem.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
+    if problem.status != cp.OPTIMAL:
+        return None
+    return np.array([v.value for v in p])
+
+
+def timed(call, repeats):
+    """Return (first call's time, times of ``repeats`` further calls, last result)."""
+    began = time.perf_counter()
+    result = call()
+    first = time.perf_counter() - began
+    times = []
+    for _ in range(repeats):
+        began = time.perf_counter()
+        result = call()
+        times.append(time.perf_counter() - began)
+    return first, np.array(times), result
+
+
+def progress(message):
+    """Print a progress line to stderr."""
+    print(f'[benchmark] {message}', file=sys.stderr, flush=True)
+
+
+def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
+    """Measure every method on one task; return (rows, trajectories for the figure)."""
+    start, target = tasks.task(name, num_points)
+    cable_length = float(shapes.length(start))
+    l0 = segment_length_bound(start, target, cable_length)
+    rows, plans = [], {}
+    for guide_name in ('linear', 'angle'):
+        guide = guides.GUIDES[guide_name](start, target, num_steps)
+
+        def ours(planner=ScopePlanner(w_smooth, w_guide)):
+            return planner.plan(start, target, num_steps, guide=guide)
+
+        def compiled(planner=ScopePlanner(w_smooth, w_guide)):
+            return planner.plan(start, target, num_steps, guide=guide, path='full')
+
+        progress(f'{name}: SCOPE, {guide_name} guide')
+        first, times, result = timed(ours, repeats)
+        c_first, c_times, c_result = timed(compiled, repeats)
+        progress(f'{name}: SCOPE, {guide_name} guide, plain cvxpy (rebuilt per call)')
+        p_first, p_times, plain = timed(lambda: plain_scope(
+            start, target, guide, num_steps, w_smooth, w_guide, l0), repeats)
+        if not result.success or not c_result.success or plain is None:
+            raise RuntimeError(f'{name}: a SCOPE solve failed ({result.status}, '
+                               f'{c_result.status}, plain {plain is not None})')
+        trajectory = result.trajectory
+        plans[f'scope_{guide_name}'] = trajectory
+        rows.append(_row(name, f'SCOPE ({guide_name} guide)', first, times, trajectory,
+                         target, cable_length, extra={
+                             'solve_path': result.solve_path,
+                             'compiled_first_s': c_first,
+                             'compiled_median_s': float(np.median(c_times)),
+                             'plain_median_s': float(np.median(p_times)),
+                             'speedup_vs_plain': float(np.median(p_times) / np.median(times)),
+                             'speedup_vs_compiled': float(np.median(c_times) / np.median(times)),
+                             'diff_vs_plain_m': float(np.abs(trajectory - plain).max()),
+                             'diff_vs_compiled_m': float(
+                                 np.abs(trajectory - c_result.trajectory).max())}))
+    progress(f'{name}: energy-based baseline')
+    e_first, e_times, e_result = timed(lambda: energy.plan(start, target),
+                                       max(repeats // 5, 1))
+    e_trajectory = e_result.trajectory(num_steps)
+    plans['energy'] = e_trajectory
+    row = _row(name, 'energy-based', e_first, e_times, e_trajectory, target, cable_length,
+               extra={'solve_path': e_result.status, 'iterations': e_result.iterations})
+    row['max_length_error_m'] = e_result.max_length_error     # over every shape it visited
+    mean, worst = e_result.final_error
+    row['final_error_mean_m'], row['final_error_max_m'] = mean, worst
+    rows.append(row)
+    ours_median = min(r['median_s'] for r in rows[:2])
+    for r in rows[:2]:
+        r['speedup_vs_energy'] = float(np.median(e_times) / r['median_s'])
+    row['speedup_vs_energy'] = float(np.median(e_times) / ours_median)
+    return rows, plans
+
+
+def _row(task, method, first, times, trajectory, target, cable_length, extra=()):
+    mean, worst = shapes.shape_error(trajectory[-1], target)
+    paper = PAPER.get(task)
+    paper_time = paper_error = ''
+    if paper:
+        paper_time, paper_error = (paper[0], paper[1]) if method.startswith('SCOPE') else (
+            paper[2], paper[3])
+    row = {
+        'task': task, 'method': method, 'N': trajectory.shape[1], 'T': trajectory.shape[0],
+        'first_call_s': first, 'median_s': float(np.median(times)),
+        'min_s': float(np.min(times)), 'max_s': float(np.max(times)), 'repeats': len(times),
+        'max_length_error_m': float(shapes.length_error(trajectory, cable_length).max()),
+        'final_error_mean_m': mean, 'final_error_max_m': worst,
+        'smoothness': shapes.smoothness(trajectory),
+        'paper_time_s': paper_time, 'paper_max_error_cm': paper_error,
+    }
+    row.update(dict(extra))
+    return row
+
+
+def _ms(seconds):
+    return f'{1e3 * seconds:.3g}'
+
+
+def markdown(rows, machine):
+    """Return the results as Markdown: the paper's layout, then the speed comparison."""
+    lines = [
+        f'Measured on {machine}.', '',
+        '| start -> target | method | first call (ms) | warm median (ms) [min-max] '
+        '| max length error (cm) | final error mean / max (mm) | smoothness S '
+        '| paper: time (s) | paper: max error (cm) |',
+        '|---|---|---|---|---|---|---|---|---|',
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['task']} | {r['method']} | {_ms(r['first_call_s'])} "
+            f"| {_ms(r['median_s'])} [{_ms(r['min_s'])}-{_ms(r['max_s'])}] "
+            f"| {100 * r['max_length_error_m']:.2f} "
+            f"| {1e3 * r['final_error_mean_m']:.2f} / {1e3 * r['final_error_max_m']:.2f} "
+            f"| {r['smoothness']:.4f} | {r['paper_time_s']} | {r['paper_max_error_cm']} |")
+    lines += [
+        '', 'SCOPE speed, side by side in the same run (warm medians):', '',
+        '| start -> target | guide | solve path | ours (ms) | compiled cvxpy (ms) '
+        '| plain cvxpy (ms) | x plain | x compiled | x energy | max diff vs plain (m) |',
+        '|---|---|---|---|---|---|---|---|---|---|',
+    ]
+    for r in rows:
+        if not r['method'].startswith('SCOPE'):
+            continue
+        guide = r['method'].split('(')[1].split()[0]
+        lines.append(
+            f"| {r['task']} | {guide} | {r['solve_path']} | {_ms(r['median_s'])} "
+            f"| {_ms(r['compiled_median_s'])} | {_ms(r['plain_median_s'])} "
+            f"| {r['speedup_vs_plain']:.0f} | {r['speedup_vs_compiled']:.0f} "
+            f"| {r['speedup_vs_energy']:.0f} | {r['diff_vs_plain_m']:.1e} |")
+    return '\n'.join(lines) + '\n'
+
+
+def write_csv(path, rows):
+    """Write rows (dicts) as CSV with the union of their keys as columns."""
+    columns = []
+    for r in rows:
+        columns += [k for k in r if k not in columns]
+    with open(path, 'w', newline='', encoding='utf-8') as stream:
+        writer = csv.DictWriter(stream, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def task_figure(path, name, plans):
+    """Write a figure like the paper's Figure 3: SCOPE solid green, the baseline dashed."""
+    from scope_ros import figures
+    fig, axes = figures.plt.subplots(1, 2, figsize=(12.0, 4.5), dpi=110)
+    for ax, guide_name in zip(axes, ('linear', 'angle')):
+        figures.plot_plan(ax, plans['energy'], label='energy-based', linestyle='--',
+                          ends=False)
+        figures.plot_plan(ax, plans[f'scope_{guide_name}'],
+                          title=f'{name}: SCOPE ({guide_name} guide) and energy-based')
+    fig.tight_layout()
+    fig.savefig(path)
+    figures.plt.close(fig)
+
+
+def machine_description():
+    """Return a one-line description of this machine and its solver stack."""
+    import clarabel
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open('/proc/cpuinfo', encoding='utf-8') as stream:
+            cpu = next(line.split(':', 1)[1].strip() for line in stream
+                       if line.startswith('model name'))
+    except (OSError, StopIteration):
+        pass
+    return (f'{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, '
+            f'cvxpy {cp.__version__}, Clarabel {clarabel.__version__}, numpy {np.__version__}')
+
+
+def scaling_point(num_points, num_steps, path):
+    """Measure one (N, T) in this process: times and peak memory of a plan; return a dict."""
+    start = tasks.benchmark_shape('QSW', num_points, 'start')
+    target = tasks.benchmark_shape('HSW', num_points, 'target')
+    guide = guides.angle(start, target, num_steps)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    planner = ScopePlanner()
+    first, times, result = timed(
+        lambda: planner.plan(start, target, num_steps, guide=guide, path=path), 3)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {'N': num_points, 'T': num_steps, 'path': path, 'status': result.status,
+            'solve_path': result.solve_path, 'first_call_s': first,
+            'median_s': float(np.median(times)), 'peak_memory_mb': (peak - before) / 1024.0}
+
+
+def run_scaling(output_dir, paths=('auto', 'full')):
+    """Measure every (N, T) of the grid, each in a fresh process; write CSV and a plot."""
+    rows = []
+    for path in paths:
+        for n in SCALING_N:
+            for t in SCALING_T:
+                progress(f'scaling: N={n} T={t} path={path}')
+                done = subprocess.run(
+                    [sys.executable, '-m', 'scope_ros.benchmark', '--scaling-point',
+                     str(n), str(t), path], capture_output=True, text=True, check=True)
+                rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    write_csv(os.path.join(output_dir, 'scaling.csv'), rows)
+    from scope_ros import figures
+    fig, axes = figures.plt.subplots(1, 2, figsize=(11.0, 4.2), dpi=110)
+    for path, marker in zip(paths, ('o', 's')):
+        for t in SCALING_T:
+            sel = [r for r in rows if r['path'] == path and r['T'] == t]
+            n = [r['N'] for r in sel]
+            axes[0].loglog(n, [r['median_s'] for r in sel], marker=marker,
+                           label=f'{path}, T={t}')
+            axes[1].loglog(n, [max(r['peak_memory_mb'], 0.1) for r in sel], marker=marker,
+                           label=f'{path}, T={t}')
+    axes[0].set(xlabel='N (nodes)', ylabel='warm plan time (s)', title='time per plan')
+    axes[1].set(xlabel='N (nodes)', ylabel='peak memory added (MB)', title='memory per plan')
+    for ax in axes:
+        ax.grid(True, which='both', linewidth=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(output_dir, 'scaling.png'))
+    figures.plt.close(fig)
+    return rows
+
+
+def scaling_markdown(rows):
+    """Return the scaling results as a Markdown table."""
+    lines = ['| path | N | T | solve path | first call (ms) | warm median (ms) '
+             '| peak memory (MB) |', '|---|---|---|---|---|---|---|']
+    for r in rows:
+        lines.append(f"| {r['path']} | {r['N']} | {r['T']} | {r['solve_path']} "
+                     f"| {_ms(r['first_call_s'])} | {_ms(r['median_s'])} "
+                     f"| {r['peak_memory_mb']:.0f} |")
+    return '\n'.join(lines) + '\n'
+
+
+def parse_args(argv):
+    """Parse the benchmark's command line."""
+    parser = argparse.ArgumentParser(prog='benchmark', description=__doc__.split('\n')[1])
+    parser.add_argument('--num-points', '-N', type=int, default=20, help='N (default 20)')
+    parser.add_argument('--num-steps', '-T', type=int, default=20, help='T (default 20)')
+    parser.add_argument('--repeats', type=int, default=20,
+                        help='timed repeats after the warm-up call (default 20; the energy '
+                        'baseline runs a fifth as many, at least one)')
+    parser.add_argument('--tasks', nargs='+', default=list(tasks.TASKS),
+                        choices=list(tasks.TASKS), help='tasks (default: all four)')
+    parser.add_argument('--output-dir', default='output/benchmark',
+                        help='where CSV, Markdown and figures go (default output/benchmark)')
+    parser.add_argument('--scaling', action='store_true',
+                        help='also measure N in {20,50,100,200} x T in {20,50,100}')
+    parser.add_argument('--scaling-point', nargs=3, metavar=('N', 'T', 'PATH'),
+                        help=argparse.SUPPRESS)
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    """Run the benchmark; print the table; write CSV, Markdown and figures."""
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.scaling_point:
+        n, t, path = args.scaling_point
+        print(json.dumps(scaling_point(int(n), int(t), path)))
+        return 0
+    os.makedirs(args.output_dir, exist_ok=True)
+    machine = machine_description()
+    rows = []
+    for name in args.tasks:
+        task_rows, plans = run_task(name, args.num_points, args.num_steps, args.repeats)
+        rows += task_rows
+        task_figure(os.path.join(args.output_dir, f'{name.replace("->", "_to_")}.png'),
+                    name, plans)
+    write_csv(os.path.join(args.output_dir, 'results.csv'), rows)
+    text = markdown(rows, machine)
+    if args.scaling:
+        text += '\nScaling (QSW -> HSW, angle guide; each point in a fresh process):\n\n'
+        text += scaling_markdown(run_scaling(args.output_dir))
+    with open(os.path.join(args.output_dir, 'results.md'), 'w', encoding='utf-8') as stream:
+        stream.write(text)
+    print(text)
+    print(f'written: {args.output_dir}/results.csv, results.md and one figure per task')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,337 @@
+"""
+The energy-based baseline (Almaghout et al.), as its published code does it.
+
+A planar rod of N nodes with stretching and bending energy is driven through intermediate
+profiles (segment angles turned from start to target) by alternating a control step on the four
+end nodes and a relaxation of the interior nodes, until it is within 5 mm (mean node distance)
+of each profile in turn. See ``shared/docs/benchmark-tasks.md``.
+
+scipy's L-BFGS-B with analytic gradients does both steps: the control step has only box
+constraints (each coordinate within 0.02 m of where it is), which L-BFGS-B handles natively, as
+fmincon's SQP does in the original; the relaxation is unconstrained and smooth, where a
+quasi-Newton method is what fminunc uses.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from scope_ros import shapes
+from scope_ros.guides import wrap_angle
+
+STRETCH_STIFFNESS = 4.8491e3
+"""K_s * l_s of the published model: K_s = 4.8491e3 / l_s."""
+
+BEND_STIFFNESS = 0.0447
+"""K_b * l_s of the published model: K_b = 0.0447 / l_s."""
+
+STEP_BOUND = 0.02
+"""Largest move (m) of each controlled coordinate per control step."""
+
+STOP_MEAN_ERROR = 5e-3
+"""Stopping rule (m): mean node distance to the profile."""
+
+MAX_ITERATIONS = 20
+"""Iterations per profile at the most."""
+
+
+def stretch_energy(shape, rest_length):
+    """
+    Return E_s = sum_i (|p[i+1] - p[i]| - l_s)^2 and its gradient (N, d).
+
+    Parameters
+    ----------
+    shape : numpy.ndarray, shape (N, d)
+        Node positions.
+    rest_length : float
+        l_s (m).
+
+    """
+    seg = np.diff(shape, axis=0)
+    norm = np.linalg.norm(seg, axis=1)
+    excess = norm - rest_length
+    d_seg = (2.0 * excess / norm)[:, None] * seg
+    grad = np.zeros_like(shape)
+    grad[:-1] -= d_seg
+    grad[1:] += d_seg
+    return float(np.sum(excess ** 2)), grad
+
+
+def bend_energy(shape):
+    """
+    Return E_b = sum of squared turning angles at the interior nodes, and its gradient (N, 2).
+
+    The turning angle at node i is ``atan(cross(e[i-1], e[i]) / dot(e[i-1], e[i]))`` as in the
+    original (atan, not atan2: the same for turns below 90 degrees).
+
+    Parameters
+    ----------
+    shape : numpy.ndarray, shape (N, 2)
+        Node positions.
+
+    """
+    seg = np.diff(shape, axis=0)
+    a, b = seg[:-1], seg[1:]
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    dot = np.sum(a * b, axis=1)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        theta = np.arctan(cross / dot)
+    theta = np.where(np.isfinite(theta), theta, np.sign(cross) * np.pi / 2.0)
+    # d atan(c / d) = (d dc - c dd) / (c^2 + d^2), the same as atan2's derivative.
+    scale = (2.0 * theta / (cross ** 2 + dot ** 2))[:, None]
+    d_a = scale * (dot[:, None] * np.column_stack([b[:, 1], -b[:, 0]]) - cross[:, None] * b)
+    d_b = scale * (dot[:, None] * np.column_stack([-a[:, 1], a[:, 0]]) - cross[:, None] * a)
+    d_seg = np.zeros_like(seg)
+    d_seg[:-1] += d_a
+    d_seg[1:] += d_b
+    grad = np.zeros_like(shape)
+    grad[:-1] -= d_seg
+    grad[1:] += d_seg
+    return float(np.sum(theta ** 2)), grad
+
+
+@dataclasses.dataclass(frozen=True)
+class RodModel:
+    """
+    The baseline's rod: stiffnesses from the segment length, energy with its gradient.
+
+    Attributes
+    ----------
+    rest_length : float
+        l_s (m).
+    stretch_stiffness : float
+        K_s.
+    bend_stiffness : float
+        K_b.
+
+    """
+
+    rest_length: float
+    stretch_stiffness: float
+    bend_stiffness: float
+
+    @classmethod
+    def published(cls, rest_length, stretch=STRETCH_STIFFNESS, bend=BEND_STIFFNESS):
+        """Return the model with K_s = stretch / l_s and K_b = bend / l_s."""
+        return cls(float(rest_length), stretch / rest_length, bend / rest_length)
+
+    def energy(self, shape):
+        """Return 0.5 K_s E_s + 0.5 K_b E_b of a shape (N, 2), and its gradient (N, 2)."""
+        e_s, g_s = stretch_energy(shape, self.rest_length)
+        e_b, g_b = bend_energy(shape)
+        return (0.5 * self.stretch_stiffness * e_s + 0.5 * self.bend_stiffness * e_b,
+                0.5 * self.stretch_stiffness * g_s + 0.5 * self.bend_stiffness * g_b)
+
+
+def profiles(start, target, rest_length):
+    """
+    Return the baseline's intermediate profiles from start to target, shape (n0 + 1, N, 2).
+
+    The node k with the largest |y| difference between start and target moves in
+    ``n0 = |floor(dy / (0.2 l_s))|`` equal steps; every segment angle turns from its start
+    value to its target value (the difference wrapped into (-pi, pi]) in the same steps; each
+    profile is rebuilt from node k outwards with segments of length l_s. The target is last.
+
+    Parameters
+    ----------
+    start : numpy.ndarray, shape (N, 2)
+        The rod's shape at first.
+    target : numpy.ndarray, shape (N, 2)
+        The shape to reach.
+    rest_length : float
+        l_s (m).
+
+    """
+    start = np.asarray(start, dtype=float)
+    target = np.asarray(target, dtype=float)
+    k = int(np.argmax(np.abs(start[:, 1] - target[:, 1])))
+    dy = target[k, 1] - start[k, 1]
+    count = int(abs(np.floor(dy / (0.2 * rest_length))))
+    seg_s, seg_t = shapes.segments(start), shapes.segments(target)
+    angle_s = np.arctan2(seg_s[:, 1], seg_s[:, 0])
+    turn = wrap_angle(np.arctan2(seg_t[:, 1], seg_t[:, 0]) - angle_s)
+    out = []
+    for j in range(1, count + 1):
+        s = j / count
+        unit = rest_length * np.column_stack([np.cos(angle_s + s * turn),
+                                              np.sin(angle_s + s * turn)])
+        shape = np.empty_like(start)
+        shape[k] = start[k] + s * (target[k] - start[k])
+        for i in range(k + 1, len(start)):
+            shape[i] = shape[i - 1] + unit[i - 1]
+        for i in range(k - 1, -1, -1):
+            shape[i] = shape[i + 1] - unit[i]
+        out.append(shape)
+    out.append(target)
+    return np.array(out)
+
+
+def control_weights(num_points):
+    """Return Qa's diagonal (N,): 1.5e6 at the two ends, rising by 5 per node to the middle."""
+    i = np.arange(num_points)
+    return 1.5e6 + 5.0 * np.minimum(i, num_points - 1 - i)
+
+
+@dataclasses.dataclass
+class EnergyResult:
+    """
+    The outcome of the energy-based method.
+
+    Attributes
+    ----------
+    states : numpy.ndarray, shape (K, N, 2)
+        The start and the rod's shape after each profile (the method's shape trajectory).
+    visited : numpy.ndarray, shape (V, N, 2)
+        Every shape the rod took, one per iteration.
+    target : numpy.ndarray, shape (N, 2)
+    solve_time : float
+        Wall time (s) of the whole loop.
+    iterations : int
+        Control + relaxation iterations in all.
+    converged : bool
+        Whether the stopping rule held on the last profile (the target).
+    cable_length : float
+        L (m) for the length errors.
+
+    """
+
+    states: np.ndarray
+    visited: np.ndarray
+    target: np.ndarray
+    solve_time: float
+    iterations: int
+    converged: bool
+    cable_length: float
+
+    @property
+    def status(self):
+        """Return 'converged' or why not."""
+        return 'converged' if self.converged else (
+            f'not converged: mean error above {STOP_MEAN_ERROR * 1e3:.0f} mm after '
+            f'{MAX_ITERATIONS} iterations on the target')
+
+    @property
+    def max_length_error(self):
+        """Return the largest length error over every shape visited (m)."""
+        return float(shapes.length_error(self.visited, self.cable_length).max())
+
+    @property
+    def final_error(self):
+        """Return the (mean, max) node distance from the final shape to the target (m)."""
+        return shapes.shape_error(self.states[-1], self.target)
+
+    def to_plan_result(self, num_steps):
+        """Return a :class:`scope_ros.scope.PlanResult` of T shapes, as the planner publishes."""
+        from scope_ros.scope import PlanResult
+        return PlanResult(trajectory=self.trajectory(num_steps) if self.converged else None,
+                          status=self.status, solve_time=self.solve_time,
+                          cable_length=self.cable_length,
+                          segment_length=self.cable_length / (self.target.shape[0] - 1),
+                          solve_path='energy')
+
+    def trajectory(self, num_steps):
+        """Return the state sequence resampled to T shapes, (T, N, 2), to compare with SCOPE."""
+        from scope_ros.gripper_sim import shape_at
+        last = len(self.states) - 1
+        return np.array([shape_at(self.states, s * last)
+                         for s in np.linspace(0.0, 1.0, num_steps)])
+
+
+def plan(start, target, rest_length=None, model=None, max_iterations=MAX_ITERATIONS,
+         tolerance=STOP_MEAN_ERROR, step_bound=STEP_BOUND):
+    """
+    Drive the rod from ``start`` to ``target`` through the baseline's profiles.
+
+    Parameters
+    ----------
+    start : array_like, shape (N, 2)
+        The rod's shape at first.
+    target : array_like, shape (N, 2)
+        The shape to reach.
+    rest_length : float, optional
+        l_s (m); the start's length / (N - 1) by default.
+    model : RodModel, optional
+        The published model for ``rest_length`` by default.
+    max_iterations : int
+        Iterations per profile at the most.
+    tolerance : float
+        Stopping rule (m) on the mean node distance to each profile.
+    step_bound : float
+        Largest move (m) per controlled coordinate per iteration.
+
+    Returns
+    -------
+    EnergyResult
+
+    """
+    start = np.array(start, dtype=float)
+    target = np.array(target, dtype=float)
+    if start.shape != target.shape or start.ndim != 2 or start.shape[1] != 2:
+        raise ValueError(f'the energy-based method is planar: start {start.shape} and target '
+                         f'{target.shape} must both be (N, 2)')
+    N = len(start)
+    if N < 5:
+        raise ValueError(f'the energy-based method needs at least 5 nodes, got {N}')
+    cable_length = float(shapes.length(start))
+    if rest_length is None:
+        rest_length = cable_length / (N - 1)
+    model = model or RodModel.published(rest_length)
+    weights = control_weights(N)
+    controlled = np.array([0, 1, N - 2, N - 1])
+    free = np.arange(2, N - 2)
+
+    began = time.perf_counter()
+    state = start.copy()
+    states, visited = [start.copy()], [start.copy()]
+    iterations = 0
+    met = False
+    for profile in profiles(start, target, rest_length):
+        met = shapes.shape_error(state, profile)[0] < tolerance
+        for _ in range(max_iterations):
+            if met:
+                break
+            state = _control_step(state, profile, model, weights, controlled, step_bound)
+            state = _relax(state, model, free)
+            visited.append(state.copy())
+            iterations += 1
+            met = shapes.shape_error(state, profile)[0] < tolerance
+        states.append(state.copy())
+    return EnergyResult(states=np.array(states), visited=np.array(visited), target=target,
+                        solve_time=time.perf_counter() - began, iterations=iterations,
+                        converged=bool(met), cable_length=cable_length)
+
+
+def _control_step(state, profile, model, weights, controlled, step_bound):
+    """Move the four controlled nodes: min Lp' Qa Lp + energy, each coordinate boxed."""
+    w = weights[controlled][:, None]
+    x0 = state[controlled].ravel()
+
+    def objective(x):
+        shape = state.copy()
+        shape[controlled] = x.reshape(-1, 2)
+        energy, grad = model.energy(shape)
+        offset = shape[controlled] - profile[controlled]
+        value = float(np.sum(w * offset ** 2)) + energy
+        return value, (2.0 * w * offset + grad[controlled]).ravel()
+
+    bounds = np.column_stack([x0 - step_bound, x0 + step_bound])
+    result = minimize(objective, x0, jac=True, method='L-BFGS-B', bounds=bounds)
+    shape = state.copy()
+    shape[controlled] = result.x.reshape(-1, 2)
+    return shape
+
+
+def _relax(state, model, free):
+    """Let the interior nodes settle: min energy with the controlled nodes fixed."""
+    def objective(x):
+        shape = state.copy()
+        shape[free] = x.reshape(-1, 2)
+        energy, grad = model.energy(shape)
+        return energy, grad[free].ravel()
+
+    result = minimize(objective, state[free].ravel(), jac=True, method='L-BFGS-B')
+    shape = state.copy()
+    shape[free] = result.x.reshape(-1, 2)
+    return shape

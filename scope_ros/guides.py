@@ -1,0 +1,76 @@
+"""
+Guide trajectories g (T, N, d) for SCOPE's guide term: linear or angle interpolation.
+
+Both start at the start shape and end at the target shape exactly.
+"""
+
+import numpy as np
+
+from scope_ros import shapes
+
+
+def linear(start, target, num_steps):
+    """
+    Return the linear interpolation of every node from start to target, shape (T, N, d).
+
+    Parameters
+    ----------
+    start : array_like, shape (N, d)
+        The shape at t = 0.
+    target : array_like, shape (N, d)
+        The shape at t = T - 1.
+    num_steps : int
+        T.
+
+    """
+    return shapes.linear_interpolation(start, target, num_steps)
+
+
+def wrap_angle(angle):
+    """Wrap angles (rad) into (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle), 2.0 * np.pi)
+
+
+def angle(start, target, num_steps):
+    """
+    Return shapes that turn every segment's angle from start to target, shape (T, N, 2).
+
+    At step t (s = t / (T - 1)) segment i points at ``a_i + s * wrap(b_i - a_i)`` (a, b: its
+    angle in the start and in the target; the shorter way round) and is
+    ``(1 - s) * |e_i(start)| + s * |e_i(target)|`` long, so every guide shape keeps each segment
+    at its length, like the energy-based baseline's profiles. The shape is placed so that its
+    centroid moves on the straight line between the two shapes' centroids; its end nodes (which
+    the guide term leaves free) follow it, so the grippers' paths are consistent with the shapes.
+
+    Parameters
+    ----------
+    start : array_like, shape (N, 2)
+        The shape at t = 0.
+    target : array_like, shape (N, 2)
+        The shape at t = T - 1.
+    num_steps : int
+        T.
+
+    """
+    start = np.asarray(start, dtype=float)
+    target = np.asarray(target, dtype=float)
+    if start.shape[1] != 2:
+        raise ValueError(f'the angle guide is planar: shapes must be (N, 2), got {start.shape}')
+    seg_start, seg_target = shapes.segments(start), shapes.segments(target)
+    angle_start = np.arctan2(seg_start[:, 1], seg_start[:, 0])
+    turn = wrap_angle(np.arctan2(seg_target[:, 1], seg_target[:, 0]) - angle_start)
+    len_start = np.linalg.norm(seg_start, axis=1)
+    len_target = np.linalg.norm(seg_target, axis=1)
+    s = np.linspace(0.0, 1.0, num_steps)[:, None]                     # (T, 1)
+    angles = angle_start[None] + s * turn[None]                       # (T, N-1)
+    lengths = (1.0 - s) * len_start[None] + s * len_target[None]
+    steps = lengths[..., None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    chain = np.concatenate([np.zeros((num_steps, 1, 2)), np.cumsum(steps, axis=1)], axis=1)
+    centroid = (1.0 - s) * start.mean(axis=0) + s * target.mean(axis=0)   # (T, 2)
+    guide = chain - chain.mean(axis=1, keepdims=True) + centroid[:, None, :]
+    guide[0], guide[-1] = start, target
+    return guide
+
+
+GUIDES = {'linear': linear, 'angle': angle}
+"""Guides by their ``guide`` parameter name: ``name -> f(start, target, num_steps)``."""

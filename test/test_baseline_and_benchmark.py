@@ -1,0 +1,118 @@
+"""The energy-based baseline, the angle guide, the exact shortcuts, the benchmark's smoke run."""
+
+import collections
+import csv
+
+import numpy as np
+import pytest
+from scipy.optimize import approx_fprime
+from scope_ros import benchmark, energy, guides, scope, shapes, tasks
+
+
+def random_shape(rng, num_points, segment_length):
+    """Return a random planar chain (N, 2) with every segment ``segment_length`` long."""
+    turns = np.cumsum(rng.normal(0.0, 0.3, num_points - 1)) + rng.uniform(-np.pi, np.pi)
+    steps = segment_length * np.column_stack([np.cos(turns), np.sin(turns)])
+    return np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)]) + rng.normal(0.0, 0.1, 2)
+
+
+def test_the_rod_energy_gradient_matches_finite_differences():
+    start, _ = tasks.task('I->S', 12)
+    model = energy.RodModel.published(tasks.CABLE_LENGTH / 11)
+    shape = start + np.random.default_rng(0).normal(0.0, 2e-3, start.shape)
+    numeric = approx_fprime(shape.ravel(), lambda x: model.energy(x.reshape(-1, 2))[0], 1e-8)
+    analytic = model.energy(shape)[1].ravel()
+    assert np.linalg.norm(numeric - analytic) <= 1e-4 * np.linalg.norm(analytic)
+
+
+def test_the_baseline_profiles_keep_segments_at_rest_length_and_end_at_the_target():
+    start, target = tasks.task('QSW->HSW', 10)
+    l_s = tasks.CABLE_LENGTH / 9
+    profiles = energy.profiles(start, target, l_s)
+    np.testing.assert_allclose(shapes.segment_lengths(profiles[:-1]), l_s, rtol=1e-12)
+    np.testing.assert_array_equal(profiles[-1], target)
+    k = int(np.argmax(np.abs(start[:, 1] - target[:, 1])))
+    assert len(profiles) - 1 == abs(int(np.floor((target[k, 1] - start[k, 1]) / (0.2 * l_s))))
+    weights = energy.control_weights(10)
+    assert weights[0] == weights[-1] == 1.5e6 and weights[4] == 1.5e6 + 20
+
+
+def test_the_baseline_reaches_the_target_within_its_stopping_tolerance():
+    start, target = tasks.task('QSW->HSW', 10)
+    result = energy.plan(start, target)
+    mean, worst = result.final_error
+    print(f'energy QSW->HSW N=10: {result.iterations} iterations, {result.solve_time:.2f} s, '
+          f'final error mean {1e3 * mean:.2f} mm, max {1e3 * worst:.2f} mm')
+    assert result.converged and mean < energy.STOP_MEAN_ERROR
+    # Not a trivial pass: the start is far from the target.
+    assert shapes.shape_error(start, target)[0] > 20 * energy.STOP_MEAN_ERROR
+    assert result.to_plan_result(7).trajectory.shape == (7, 10, 2)
+
+
+@pytest.mark.parametrize('name', tuple(tasks.TASKS))
+def test_the_angle_guide_keeps_every_segment_at_its_length(name):
+    start, target = tasks.task(name)
+    guide = guides.angle(start, target, 15)
+    s = np.linspace(0.0, 1.0, 15)[:, None]
+    expected = ((1 - s) * shapes.segment_lengths(start)[None]
+                + s * shapes.segment_lengths(target)[None])
+    np.testing.assert_allclose(shapes.segment_lengths(guide), expected, rtol=1e-9)
+    np.testing.assert_array_equal(guide[0], start)
+    np.testing.assert_array_equal(guide[-1], target)
+    # It is not the linear interpolation, which compresses the cable.
+    assert shapes.length_error(guides.linear(start, target, 15), shapes.length(start)).max() \
+        > 100 * shapes.length_error(guide, shapes.length(start)).max()
+
+
+def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances():
+    rng = np.random.default_rng(1)
+    used = collections.Counter()
+    active = 0
+    for trial in range(36):
+        n, t = int(rng.integers(4, 12)), int(rng.integers(3, 12))
+        start, target = random_shape(rng, n, 0.05), random_shape(rng, n, 0.05)
+        guide = (guides.angle if trial % 3 == 0 else guides.linear)(start, target, t)
+        if trial % 3 == 2:
+            guide = guide * rng.uniform(1.0, 1.4)          # stretched: cones bind
+        w_guide = float(rng.choice([0.1, 1.0, 10.0]))
+        planner = scope.ScopePlanner(1.0, w_guide)
+        ours = planner.plan(start, target, t, guide=guide)
+        full = planner.plan(start, target, t, guide=guide, path='full')
+        plain = benchmark.plain_scope(start, target, guide, t, 1.0, w_guide,
+                                      ours.segment_length)
+        assert ours.success and full.success and plain is not None, trial
+        np.testing.assert_allclose(ours.trajectory, plain, atol=1e-5, err_msg=str(trial))
+        np.testing.assert_allclose(ours.trajectory, full.trajectory, atol=1e-5)
+        lengths = shapes.segment_lengths(ours.trajectory)
+        assert lengths.max() <= ours.segment_length * (1 + 1e-6)
+        active += bool(np.any(lengths[1:-1] > ours.segment_length * (1 - 1e-5)))
+        used[ours.solve_path] += 1
+    print(f'solve paths used: {dict(used)}; instances with active cones: {active}')
+    assert set(used) == {'closed_form', 'end_cones', 'full'} and active >= 5
+
+
+def test_a_forced_shortcut_that_cannot_certify_fails_instead_of_answering():
+    start, target = tasks.task('I->S', 8)
+    guide = 1.5 * guides.linear(start, target, 6)
+    result = scope.ScopePlanner(1.0, 10.0).plan(
+        start, target, 6, guide=guide, path='closed_form')
+    assert not result.success and 'exceeds l0' in result.status
+
+
+def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, capsys):
+    assert benchmark.main(['-N', '8', '-T', '6', '--repeats', '1', '--tasks', 'QSW->HSW',
+                           'U->QSW', '--output-dir', str(tmp_path)]) == 0
+    with open(tmp_path / 'results.csv', encoding='utf-8') as stream:
+        rows = list(csv.DictReader(stream))
+    assert [(r['task'], r['method']) for r in rows] == [
+        (task, method) for task in ('QSW->HSW', 'U->QSW')
+        for method in ('SCOPE (linear guide)', 'SCOPE (angle guide)', 'energy-based')]
+    for r in rows:
+        assert int(r['N']) == 8 and int(r['T']) == 6
+        assert float(r['median_s']) > 0 and float(r['max_length_error_m']) >= 0
+        if r['method'].startswith('SCOPE'):
+            assert float(r['diff_vs_plain_m']) < 1e-5 and float(r['final_error_max_m']) < 1e-9
+            assert r['paper_time_s'] == str(benchmark.PAPER[r['task']][0])
+    assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()
+    assert (tmp_path / 'QSW_to_HSW.png').stat().st_size > 10_000
+    assert '| QSW->HSW | SCOPE (linear guide) |' in capsys.readouterr().out

@@ -269,23 +269,35 @@ def scaling_point(num_points, num_steps, path):
             'median_s': float(np.median(times)), 'peak_memory_mb': (peak - before) / 1024.0}
 
 
-def run_scaling(output_dir, paths=('auto', 'full')):
+def run_scaling(output_dir, paths=('auto', 'conic', 'full'), timeout=900):
     """Measure every (N, T) of the grid, each in a fresh process; write CSV and a plot."""
     rows = []
     for path in paths:
         for n in SCALING_N:
             for t in SCALING_T:
                 progress(f'scaling: N={n} T={t} path={path}')
-                done = subprocess.run(
-                    [sys.executable, '-m', 'scope_ros.benchmark', '--scaling-point',
-                     str(n), str(t), path], capture_output=True, text=True, check=True)
-                rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
+                command = [sys.executable, '-m', 'scope_ros.benchmark', '--scaling-point',
+                           str(n), str(t), path]
+                try:
+                    done = subprocess.run(command, capture_output=True, text=True,
+                                          timeout=timeout)
+                    error = done.stderr.strip().splitlines()[-1:] if done.returncode else None
+                except subprocess.TimeoutExpired:
+                    done, error = None, [f'timed out after {timeout} s']
+                if error is None:
+                    rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
+                    continue
+                # A failed point is a result too (cvxpy's DPP tensor outgrows memory).
+                rows.append({'N': n, 'T': t, 'path': path, 'status': f'failed: {error[0]}',
+                             'solve_path': '', 'first_call_s': float('nan'),
+                             'median_s': float('nan'), 'peak_memory_mb': float('nan')})
     write_csv(os.path.join(output_dir, 'scaling.csv'), rows)
     from scope_ros import figures
     fig, axes = figures.plt.subplots(1, 2, figsize=(11.0, 4.2), dpi=110)
-    for path, marker in zip(paths, ('o', 's')):
+    for path, marker in zip(paths, ('o', 's', '^')):
         for t in SCALING_T:
-            sel = [r for r in rows if r['path'] == path and r['T'] == t]
+            sel = [r for r in rows if r['path'] == path and r['T'] == t
+                   and np.isfinite(r['median_s'])]
             n = [r['N'] for r in sel]
             axes[0].loglog(n, [r['median_s'] for r in sel], marker=marker,
                            label=f'{path}, T={t}')
@@ -304,11 +316,11 @@ def run_scaling(output_dir, paths=('auto', 'full')):
 
 def scaling_markdown(rows):
     """Return the scaling results as a Markdown table."""
-    lines = ['| path | N | T | solve path | first call (ms) | warm median (ms) '
-             '| peak memory (MB) |', '|---|---|---|---|---|---|---|']
+    lines = ['| path asked | N | T | answered by | status | first call (ms) '
+             '| warm median (ms) | peak memory (MB) |', '|---|---|---|---|---|---|---|---|']
     for r in rows:
         lines.append(f"| {r['path']} | {r['N']} | {r['T']} | {r['solve_path']} "
-                     f"| {_ms(r['first_call_s'])} | {_ms(r['median_s'])} "
+                     f"| {r['status']} | {_ms(r['first_call_s'])} | {_ms(r['median_s'])} "
                      f"| {r['peak_memory_mb']:.0f} |")
     return '\n'.join(lines) + '\n'
 

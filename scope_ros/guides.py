@@ -9,21 +9,8 @@ import numpy as np
 from scope_ros import shapes
 
 
-def linear(start, target, num_steps):
-    """
-    Return the linear interpolation of every node from start to target, shape (T, N, d).
-
-    Parameters
-    ----------
-    start : array_like, shape (N, d)
-        The shape at t = 0.
-    target : array_like, shape (N, d)
-        The shape at t = T - 1.
-    num_steps : int
-        T.
-
-    """
-    return shapes.linear_interpolation(start, target, num_steps)
+# The linear guide is the linear interpolation of every node: g[t] = (1 - s) start + s target.
+linear = shapes.linear_interpolation
 
 
 def wrap_angle(angle):

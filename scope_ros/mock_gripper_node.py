@@ -5,13 +5,13 @@ Holds a cable, follows the planner's streamed waypoints at a bounded speed, and 
 cable's shape on ``current_shape`` at a fixed rate, closing the loop with the planner.
 """
 
+import sys
+
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from scope_ros import messages, request, tasks
+from scope_ros import messages, node_runner, request, tasks
 from scope_ros.cable_model import CABLE_MODELS
 from scope_ros.gripper_sim import MockGripper, SIDES
 from scope_ros.node_parameters import declare, Spec
@@ -94,18 +94,8 @@ class MockGripperNode(Node):
 
 def main(args=None):
     """Run the mock gripper until shut down."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MockGripperNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return node_runner.run(MockGripperNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

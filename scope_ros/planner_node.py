@@ -8,15 +8,15 @@ the latest current shape; the plan goes out as ``planned_trajectory`` (latched),
 request, planned or refused and why, goes to ``/diagnostics`` and the log.
 """
 
+import sys
+
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile
 from rclpy.qos import ReliabilityPolicy
-from scope_ros import energy, messages, request
+from scope_ros import energy, messages, node_runner, request
 from scope_ros.guides import GUIDES
 from scope_ros.node_parameters import declare, Spec
 from scope_ros.scope import ScopePlanner
@@ -220,18 +220,8 @@ class PlannerNode(Node):
 
 def main(args=None):
     """Run the planner node until shut down."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return node_runner.run(PlannerNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -20,6 +20,7 @@ import dataclasses
 import time
 import warnings
 
+import clarabel
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
@@ -173,7 +174,7 @@ def _node_solvers(num_steps, w_smooth, w_guide):
     return solver(w_guide), solver(0.0)
 
 
-SOLVE_PATHS = ('auto', 'closed_form', 'end_cones', 'full')
+SOLVE_PATHS = ('auto', 'closed_form', 'end_cones', 'conic', 'full')
 """
 How :meth:`ScopeProblem.solve` may reach the optimum.
 
@@ -181,8 +182,12 @@ How :meth:`ScopeProblem.solve` may reach the optimum.
 objective, KKT with zero multipliers). ``'end_cones'``: the problem with only the two end
 segments' cones, which separates into per-node closed forms and one small conic problem on the
 two end pairs of nodes; exact when its solution satisfies every cone (it is a relaxation of
-SCOPE). ``'full'``: the whole conic problem. ``'auto'`` tries them in that order and returns the
-first certified answer.
+SCOPE). ``'conic'``: the whole problem, assembled once as Clarabel's matrices (P and A fixed,
+q and b updated per plan). ``'full'``: the whole problem as the compiled cvxpy model. ``'auto'``
+tries closed_form, end_cones, then conic, and returns the first certified answer. cvxpy's DPP
+compilation stores a tensor of size (variables x parameters), 40 GiB at N = 200, T = 100, which
+is why the fallback does not go through cvxpy; the cvxpy model is the reference the others are
+tested against.
 """
 
 
@@ -224,6 +229,7 @@ class ScopeProblem:
                                                      self.w_guide)
         self._build_full()
         self._build_end_pairs()
+        self._conic = None          # assembled on first use: ConicProblem
         self._compiled = set()
 
     def _build_full(self):
@@ -346,7 +352,14 @@ class ScopeProblem:
             used = 'end_cones'
             if status == cp.OPTIMAL:
                 status = self._certify(trajectory, segment_length)
-        if status != cp.OPTIMAL and path in ('auto', 'full'):
+        if status != cp.OPTIMAL and path in ('auto', 'conic'):
+            if self._conic is None:
+                self._conic = ConicProblem(N, T, d, self.w_smooth, self.w_guide)
+                compiled = True
+            trajectory, status = self._conic.solve(start, target, guide, segment_length,
+                                                   solver_options)
+            used = 'conic'
+        if status != cp.OPTIMAL and path == 'full':
             compiled |= 'full' not in self._compiled
             trajectory, status = self._full(start, target, guide, segment_length,
                                             solver_options)
@@ -433,12 +446,110 @@ class ScopeProblem:
         return trajectory, status
 
 
-CLARABEL_SETTINGS = {'tol_gap_abs': 1e-9, 'tol_gap_rel': 1e-9, 'tol_feas': 1e-9}
-"""
-Clarabel's tolerances here: 100 times tighter than its defaults.
+CLARABEL_STATUS = {
+    'Solved': cp.OPTIMAL,
+    'AlmostSolved': 'optimal_inaccurate (the solver stopped before certifying an optimum)',
+    'PrimalInfeasible': 'infeasible (no trajectory satisfies the constraints)',
+    'AlmostPrimalInfeasible': 'infeasible_inaccurate (no trajectory satisfies the constraints)',
+    'MaxIterations': 'user_limit (a solver limit, max_iter, was hit)',
+    'MaxTime': 'user_limit (a solver limit, time_limit, was hit)',
+}
+"""Clarabel's statuses in cvxpy's words; only 'Solved' is a success."""
 
-With the defaults the interior-point answer stays about 1e-5 m inside nearly active cones;
-with these it is within 5e-6 m of the exact optimum at one more iteration.
+
+class ConicProblem:
+    """
+    SCOPE as Clarabel's standard form, assembled once per size and weights.
+
+    Variables x: the interior steps' positions, x[((t - 1) N + i) d + k] = p[t, i, k]. The
+    objective w1 |D x + c|^2 + w2 |G x - g|^2 gives a fixed P = 2 (w1 D'D + w2 G'G) and a q that
+    depends on the start, target and guide; each cone (l0, p[t, i+1] - p[t, i]) gives fixed rows
+    of A and l0 in b. A plan updates q and b of a persistent solver and solves.
+
+    Parameters
+    ----------
+    num_points : int
+        N.
+    num_steps : int
+        T.
+    dimension : int
+        d.
+    w_smooth : float
+        w1.
+    w_guide : float
+        w2.
+
+    """
+
+    def __init__(self, num_points, num_steps, dimension, w_smooth, w_guide):
+        N, T, d = num_points, num_steps, dimension
+        self.shape = (N, T, d)
+        nd = N * d
+        time_diff = sp.diags([-1.0, 1.0], [0, 1], shape=(T - 1, T), format='csc')
+        along_time = sp.kron(time_diff, sp.identity(nd), format='csc')
+        self._inner = along_time[:, nd:(T - 1) * nd]                  # D
+        self._boundary = sp.hstack([along_time[:, :nd], along_time[:, (T - 1) * nd:]],
+                                   format='csc')
+        pick = sp.kron(sp.identity(N, format='csc')[1:N - 1], sp.identity(d), format='csc')
+        self._guided = sp.kron(sp.identity(T - 2), pick, format='csc')   # G
+        P = 2.0 * (w_smooth * (self._inner.T @ self._inner)
+                   + w_guide * (self._guided.T @ self._guided))
+        self._w = (w_smooth, w_guide)
+        segment = sp.kron(sp.diags([-1.0, 1.0], [0, 1], shape=(N - 1, N)), sp.identity(d))
+        rows = sp.kron(sp.identity(T - 2), segment, format='csr')       # (T-2)(N-1)d x n
+        cones = (T - 2) * (N - 1)
+        # Cone j occupies rows j (d + 1) .. j (d + 1) + d: a zero row for l0, then the segment.
+        order = np.arange(cones * (d + 1)).reshape(cones, d + 1)
+        rows = rows.tocoo()
+        self._A = sp.csc_matrix((rows.data, (order[:, 1:].ravel()[rows.row], rows.col)),
+                                shape=(cones * (d + 1), rows.shape[1]))
+        self._l0_rows = order[:, 0]
+        self._P = sp.triu(P, format='csc')
+        self._cones = [clarabel.SecondOrderConeT(d + 1)] * cones
+        self._solver = None
+        self._options = None
+
+    def _settings(self, options):
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False       # data updates need it off
+        for name, value in {**CLARABEL_SETTINGS, **options}.items():
+            setattr(settings, name, value)
+        return settings
+
+    def solve(self, start, target, guide, segment_length, options):
+        """Solve for start, target (N, d), guide (T, N, d) and l0; return (trajectory, status)."""
+        N, T, d = self.shape
+        w_smooth, w_guide = self._w
+        c = self._boundary @ np.concatenate([start.ravel(), target.ravel()])
+        g = guide[1:T - 1, 1:N - 1].ravel()
+        q = 2.0 * (w_smooth * (self._inner.T @ c) - w_guide * (self._guided.T @ g))
+        b = np.zeros(self._A.shape[0])
+        b[self._l0_rows] = segment_length
+        if self._solver is None or options != self._options:
+            self._solver = clarabel.DefaultSolver(self._P, q, self._A, b, self._cones,
+                                                  self._settings(options))
+            self._options = dict(options)
+        else:
+            self._solver.update(q=q, b=b)
+        solution = self._solver.solve()
+        name = str(solution.status).split('.')[-1]
+        status = CLARABEL_STATUS.get(name, f'solver error: {name}')
+        if status != cp.OPTIMAL:
+            return None, status
+        interior = np.asarray(solution.x).reshape(T - 2, N, d)
+        return np.concatenate([start[None], interior, target[None]]), status
+
+
+CLARABEL_SETTINGS = {'tol_gap_abs': 1e-10, 'tol_gap_rel': 1e-10, 'tol_feas': 1e-10}
+"""
+Clarabel's tolerances here: 1000 times tighter than its defaults.
+
+The objective is strongly convex but flat (its smallest curvature is about w1 (pi / T)^2), so an
+interior-point answer with duality gap eps lies about sqrt(eps) from the optimum: with Clarabel's
+defaults 1e-5 m and more inside nearly active cones; with these, two conic answers agree to about
+1e-5 m and a cone-free one to a few 1e-6 m, for one or two more iterations. 1e-11 is beyond what
+Clarabel certifies here (it reports an inaccurate solution).
 """
 
 CONE_TOLERANCE = 1e-7

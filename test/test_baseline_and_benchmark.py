@@ -81,14 +81,17 @@ def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances
         plain = benchmark.plain_scope(start, target, guide, t, 1.0, w_guide,
                                       ours.segment_length)
         assert ours.success and full.success and plain is not None, trial
-        np.testing.assert_allclose(ours.trajectory, plain, atol=1e-5, err_msg=str(trial))
-        np.testing.assert_allclose(ours.trajectory, full.trajectory, atol=1e-5)
+        # Two interior-point answers agree to about sqrt(gap) (see CLARABEL_SETTINGS); an
+        # exact shortcut is as close to either as that one is to the optimum.
+        tolerance = 3e-5 if ours.solve_path == 'conic' else 1e-5
+        np.testing.assert_allclose(ours.trajectory, plain, atol=tolerance, err_msg=str(trial))
+        np.testing.assert_allclose(ours.trajectory, full.trajectory, atol=tolerance)
         lengths = shapes.segment_lengths(ours.trajectory)
         assert lengths.max() <= ours.segment_length * (1 + 1e-6)
         active += bool(np.any(lengths[1:-1] > ours.segment_length * (1 - 1e-5)))
         used[ours.solve_path] += 1
     print(f'solve paths used: {dict(used)}; instances with active cones: {active}')
-    assert set(used) == {'closed_form', 'end_cones', 'full'} and active >= 5
+    assert set(used) == {'closed_form', 'end_cones', 'conic'} and active >= 5
 
 
 def test_a_forced_shortcut_that_cannot_certify_fails_instead_of_answering():
@@ -116,3 +119,18 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
     assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()
     assert (tmp_path / 'QSW_to_HSW.png').stat().st_size > 10_000
     assert '| QSW->HSW | SCOPE (linear guide) |' in capsys.readouterr().out
+
+
+def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits():
+    rng = np.random.default_rng(7)
+    problem = scope.ScopeProblem(9, 8, 2, 1.0, 5.0)
+    for trial in range(4):       # the first assembles the solver, the others update q and b
+        start, target = random_shape(rng, 9, 0.05), random_shape(rng, 9, 0.05)
+        guide = 1.3 * guides.linear(start, target, 8)
+        conic = problem.solve(start, target, guide, path='conic')
+        full = problem.solve(start, target, guide, path='full')
+        assert conic.success and conic.compiled == (trial == 0), conic.status
+        np.testing.assert_allclose(conic.trajectory, full.trajectory, atol=3e-5)
+    limited = problem.solve(start, target, guide, path='conic', max_iter=1)
+    assert not limited.success and limited.trajectory is None
+    assert limited.status == 'user_limit (a solver limit, max_iter, was hit)'

@@ -1,0 +1,31 @@
+"""Running one node as an executable: init, spin until shut down, clean up."""
+
+import sys
+
+import rclpy
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+
+
+def run(node_class, args=None):
+    """
+    Create ``node_class()``, spin it until Ctrl-C or shutdown; return the exit code.
+
+    A node refused at start-up (e.g. an invalid value in a params file) exits with 1 and the
+    reason on stderr instead of a traceback.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (InvalidParameterValueException, ValueError) as error:
+        print(f'{node_class.__name__}: {error}', file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -259,14 +259,33 @@ def scaling_point(num_points, num_steps, path):
     start = tasks.benchmark_shape('QSW', num_points, 'start')
     target = tasks.benchmark_shape('HSW', num_points, 'target')
     guide = guides.angle(start, target, num_steps)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    before = _reset_peak_memory()
     planner = ScopePlanner()
     first, times, result = timed(
         lambda: planner.plan(start, target, num_steps, guide=guide, path=path), 3)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {'N': num_points, 'T': num_steps, 'path': path, 'status': result.status,
             'solve_path': result.solve_path, 'first_call_s': first,
-            'median_s': float(np.median(times)), 'peak_memory_mb': (peak - before) / 1024.0}
+            'median_s': float(np.median(times)),
+            'peak_memory_mb': (_memory_kb('VmHWM') - before) / 1024.0}
+
+
+def _memory_kb(field):
+    """Return a /proc/self/status memory figure (kB): VmRSS now, or VmHWM, the peak."""
+    with open('/proc/self/status', encoding='utf-8') as stream:
+        for line in stream:
+            if line.startswith(field + ':'):
+                return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def _reset_peak_memory():
+    """Reset the peak (VmHWM) to the current RSS, so the peak measures what follows; return RSS."""
+    try:
+        with open('/proc/self/clear_refs', 'w', encoding='utf-8') as stream:
+            stream.write('5')       # Linux: reset the resident-set high-water mark
+    except OSError:
+        pass
+    return _memory_kb('VmRSS')
 
 
 def run_scaling(output_dir, paths=('auto', 'conic', 'full'), timeout=900):
@@ -339,6 +358,8 @@ def parse_args(argv):
                         help='where CSV, Markdown and figures go (default output/benchmark)')
     parser.add_argument('--scaling', action='store_true',
                         help='also measure N in {20,50,100,200} x T in {20,50,100}')
+    parser.add_argument('--scaling-only', action='store_true',
+                        help='measure only the scaling grid (implies --scaling)')
     parser.add_argument('--scaling-point', nargs=3, metavar=('N', 'T', 'PATH'),
                         help=argparse.SUPPRESS)
     return parser.parse_args(argv)
@@ -353,6 +374,12 @@ def main(argv=None):
         return 0
     os.makedirs(args.output_dir, exist_ok=True)
     machine = machine_description()
+    if args.scaling_only:
+        text = f'Measured on {machine}.\n\n' + scaling_markdown(run_scaling(args.output_dir))
+        with open(os.path.join(args.output_dir, 'scaling.md'), 'w', encoding='utf-8') as out:
+            out.write(text)
+        print(text)
+        return 0
     rows = []
     for name in args.tasks:
         task_rows, plans = run_task(name, args.num_points, args.num_steps, args.repeats)

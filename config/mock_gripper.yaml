@@ -10,3 +10,4 @@ mock_gripper:
     frame_id: world
     plane_z: 0.0              # m
     cable_model: ideal        # ideal: the cable takes the planned shape
+    workspace: [-10.0, 10.0, -10.0, 10.0]  # xmin, xmax, ymin, ymax (m) the grippers reach

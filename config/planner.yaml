@@ -10,3 +10,4 @@ scope_planner:
     guide: linear           # SCOPE guide: linear or angle
     method: scope           # scope, or energy (the baseline, for comparison)
     solver_time_limit: 0.0  # s per plan; 0 = no limit
+    planar_tolerance: 0.001 # m: largest distance of any point from the cable's plane

@@ -47,10 +47,17 @@ class MockGripper:
         Largest speed (m/s) of each gripper.
     cable_model : str
         A name in :data:`scope_ros.cable_model.CABLE_MODELS`.
+    workspace : array_like, shape (d, 2), optional
+        Lower and upper bound of each coordinate the grippers can reach (m); unbounded if None.
+
+    Attributes
+    ----------
+    warnings : list of str
+        What the simulation had to clamp since the caller last emptied the list.
 
     """
 
-    def __init__(self, shape, max_speed, cable_model='ideal'):
+    def __init__(self, shape, max_speed, cable_model='ideal', workspace=None):
         if cable_model not in CABLE_MODELS:
             raise ValueError(f'unknown cable_model {cable_model!r}; known: '
                              f'{", ".join(CABLE_MODELS)}')
@@ -69,6 +76,8 @@ class MockGripper:
         self._due = None
         self._pending = {side: collections.deque() for side in SIDES}
         self._targets = dict.fromkeys(SIDES)
+        self.workspace = None if workspace is None else np.asarray(workspace, dtype=float)
+        self.warnings = []
 
     @property
     def shape(self):
@@ -111,10 +120,26 @@ class MockGripper:
             position, yaw, _ = queue.popleft()
             if step >= 0:
                 newest = (position, yaw, step)
-        if newest is not None:
-            position, yaw, step = newest
-            self._targets[side] = _Target(self.poses[side].position, position, yaw, step,
-                                          self.progress)
+        if newest is None:
+            return
+        position, yaw, step = newest
+        if self.workspace is not None:
+            clamped = np.clip(position, self.workspace[:, 0], self.workspace[:, 1])
+            if not np.array_equal(clamped, position):
+                self.warnings.append(
+                    f'{side} waypoint {step} at {np.round(position, 4).tolist()} is outside '
+                    f'the workspace: clamped to {np.round(clamped, 4).tolist()}')
+                position = clamped
+        previous = self._targets[side]
+        if previous is not None and step > previous.step:
+            interval = (self._due[step] - self._due[previous.step]) * 1e-9
+            speed = np.linalg.norm(position - previous.position) / interval
+            if speed > self.max_speed * (1.0 + 1e-9):
+                self.warnings.append(
+                    f'{side} waypoint {step} needs {speed:.3f} m/s, beyond max_speed '
+                    f'{self.max_speed:.3f} m/s: the gripper follows at max_speed')
+        self._targets[side] = _Target(self.poses[side].position, position, yaw, step,
+                                      self.progress)
 
     def advance(self, dt):
         """Move the grippers for ``dt`` seconds and update the cable; return its shape (N, d)."""

@@ -9,6 +9,7 @@ import sys
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from scope_ros import messages, node_runner, request, tasks
@@ -36,6 +37,8 @@ PARAMETERS = (
     Spec('plane_z', 0.0, 'z (m) of the plane the cable lies in', -100.0, 100.0),
     Spec('cable_model', 'ideal', 'how the cable follows the grippers',
          choices=tuple(CABLE_MODELS)),
+    Spec('workspace', [-10.0, 10.0, -10.0, 10.0], 'reachable box of the grippers: xmin, xmax, '
+         'ymin, ymax (m); waypoints outside are clamped, with a warning'),
 )
 
 
@@ -54,7 +57,11 @@ class MockGripperNode(Node):
         values = declare(self, PARAMETERS)
         shape = initial_shape(values['initial_points'], values['initial_shape'],
                               values['initial_placement'], values['num_points'])
-        self.sim = MockGripper(shape, values['max_speed'], values['cable_model'])
+        workspace = request.points_from_flat(values['workspace'], 2, 'workspace')
+        if workspace.shape != (2, 2) or np.any(workspace[:, 0] >= workspace[:, 1]):
+            raise ValueError(f'workspace must be xmin, xmax, ymin, ymax with min < max, got '
+                             f'{values["workspace"]}')
+        self.sim = MockGripper(shape, values['max_speed'], values['cable_model'], workspace)
         self.shape_pub = self.create_publisher(Path, 'current_shape', RELIABLE)
         self.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', self._on_plan,
                                  LATCHED)
@@ -87,6 +94,9 @@ class MockGripperNode(Node):
         dt = (now - self._last_tick).nanoseconds * 1e-9
         self._last_tick = now
         shape = self.sim.advance(max(dt, 0.0))
+        for warning in self.sim.warnings:
+            self.get_logger().warning(warning)
+        self.sim.warnings.clear()
         header = Header(frame_id=self.get_parameter('frame_id').value, stamp=now.to_msg())
         self.shape_pub.publish(
             messages.shape_to_path(shape, header, self.get_parameter('plane_z').value))

@@ -9,17 +9,19 @@ request, planned or refused and why, goes to ``/diagnostics`` and the log.
 """
 
 import sys
+import threading
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile
 from rclpy.qos import ReliabilityPolicy
 from scope_ros import energy, messages, node_runner, request
 from scope_ros.guides import GUIDES
 from scope_ros.node_parameters import declare, Spec
-from scope_ros.scope import ScopePlanner
+from scope_ros.scope import PlanResult, ScopePlanner
 from scope_ros.shapes import ShapeError
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -28,7 +30,8 @@ from visualization_msgs.msg import MarkerArray
 NODE_NAME = 'scope_planner'
 
 PARAMETERS = (
-    Spec('num_points', 20, 'N: nodes per shape; both input shapes are resampled to it', 3, 500),
+    Spec('num_points', 20, 'N: nodes per shape; inputs of another size are resampled to it',
+         3, 500),
     Spec('num_steps', 20, 'T: shapes per plan, start and target included', 3, 500),
     Spec('step_duration', 0.5, 'seconds between planned shapes (and streamed waypoints)',
          0.001, 60.0),
@@ -41,7 +44,10 @@ PARAMETERS = (
     Spec('method', 'scope', 'planning method: scope (the convex problem) or energy (the '
          'energy-based baseline, for comparison; planar, seconds per plan)',
          choices=('scope', 'energy')),
-    Spec('solver_time_limit', 0.0, 'Clarabel time limit per plan (s); 0 = none', 0.0, 3600.0),
+    Spec('solver_time_limit', 0.0, 'Clarabel time limit per plan (s); 0 = none; hitting it '
+         'is a failure', 0.0, 3600.0),
+    Spec('planar_tolerance', 0.001, 'largest distance (m) of any input point from the '
+         "cable's plane (the current shape's z)", 0.0, 10.0),
 )
 
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -52,18 +58,33 @@ RELIABLE = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
 
 
 class PlannerNode(Node):
-    """Plans every target from the latest current shape and streams the grippers' waypoints."""
+    """
+    Plans every target from the latest current shape and streams the grippers' waypoints.
+
+    Threads: the executor's callbacks validate requests (so a bad one is refused at once) and
+    publish; one worker thread solves, so a long solve does not hold up current shapes, new
+    targets or the state status. A solved plan comes back to the executor through a guard
+    condition; publishing it and streaming its waypoints share one mutually exclusive callback
+    group, so a preempted stream cannot send after its successor started. ``self._lock``
+    guards the state the two threads share.
+    """
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         declare(self, PARAMETERS)
-        self.scope = ScopePlanner()
+        self.scope = ScopePlanner()          # used by the worker thread only
+        self._lock = threading.Condition()
         self.current = None
+        self._current_stamp = None
         self.plan = None
         self.requests = 0
         self.plans = 0
+        self._pending = None                 # the next job for the worker
+        self._solved = None                  # the worker's last (job, result)
+        self._closing = False
         self._stream = None
         self._stream_timer = None
+        self._plan_group = MutuallyExclusiveCallbackGroup()
 
         self.trajectory_pub = self.create_publisher(
             MultiDOFJointTrajectory, 'planned_trajectory', LATCHED)
@@ -79,104 +100,152 @@ class PlannerNode(Node):
         self.create_subscription(Path, 'current_shape', self._on_current,
                                  qos_profile_sensor_data)
         self.create_subscription(Path, 'target_shape', self._on_target, RELIABLE)
-        self._current_stamp = None
         self.create_timer(1.0, self._report_state)
+        self._solved_signal = self.create_guard_condition(self._on_solved,
+                                                          callback_group=self._plan_group)
+        self._worker = threading.Thread(target=self._work, name='scope_planner_solver',
+                                        daemon=True)
+        self._worker.start()
         self.get_logger().info('SCOPE planner ready: waiting for current_shape and target_shape')
 
     def param(self, name):
         """Return the current value of a parameter."""
         return self.get_parameter(name).value
 
-    def _on_current(self, msg):
-        self.current = msg
-        self._current_stamp = self.get_clock().now()
+    def destroy_node(self):
+        """Stop the solver thread, then destroy the node."""
+        with self._lock:
+            self._closing = True
+            self._lock.notify_all()
+        self._worker.join(timeout=30.0)
+        return super().destroy_node()
 
-    def _report_state(self):
-        # Like diagnostic_updater's 1 Hz status: whether the planner can plan right now.
-        values = [('requests', self.requests), ('plans', self.plans),
-                  ('streaming', self._stream is not None)]
-        if self.current is None:
-            status = messages.diagnostic_status(
-                f'{NODE_NAME}: state', False, 'waiting for current_shape', values,
-                hardware_id=self.get_fully_qualified_name())
-            status.level = status.WARN
-        else:
-            age = (self.get_clock().now() - self._current_stamp).nanoseconds * 1e-9
-            status = messages.diagnostic_status(
-                f'{NODE_NAME}: state', True, 'ready', values + [
-                    ('current_shape_points', len(self.current.poses)),
-                    ('current_shape_age_s', f'{age:.3f}')],
-                hardware_id=self.get_fully_qualified_name())
-        self._publish_diagnostics(status)
+    # --- inputs (executor thread) -------------------------------------------------------------
+
+    def _on_current(self, msg):
+        with self._lock:
+            self.current = msg
+            self._current_stamp = self.get_clock().now()
 
     def _on_target(self, msg):
-        self.requests += 1
+        with self._lock:
+            self.requests += 1
+            request_id = self.requests
+            current = self.current
         try:
-            prepared, result, frame_id = self._solve(msg)
+            job = self._job(request_id, msg, current)
         except ValueError as error:  # ShapeError included: the request cannot be planned
-            self._report(False, f'rejected: {error}')
+            self._report(request_id, DiagnosticStatus.ERROR, f'rejected: {error}')
             return
+        except Exception as error:  # noqa: B902 - a bad message must not kill the planner
+            self._report(request_id, DiagnosticStatus.ERROR,
+                         f'rejected: cannot read the target: {type(error).__name__}: {error}')
+            return
+        with self._lock:
+            superseded, self._pending = self._pending, job
+            self._lock.notify_all()
+        if superseded is not None:
+            self._report_superseded(superseded)
+
+    def _job(self, request_id, target_msg, current):
+        """Validate a request against the current shape and snapshot the parameters for it."""
+        if current is None:
+            raise ShapeError('no current_shape received yet: nothing to plan from')
+        prepared = request.prepare(
+            messages.path_to_points(current), messages.path_to_points(target_msg),
+            self.param('num_points'), self.param('length_tolerance'),
+            self.param('planar_tolerance'), current.header.frame_id,
+            target_msg.header.frame_id)
+        names = ('num_steps', 'step_duration', 'w_smooth', 'w_guide', 'guide', 'method',
+                 'solver_time_limit')
+        return {'id': request_id, 'request': prepared,
+                'frame_id': target_msg.header.frame_id or current.header.frame_id,
+                **{name: self.param(name) for name in names}}
+
+    # --- solving (worker thread) --------------------------------------------------------------
+
+    def _work(self):
+        while True:
+            with self._lock:
+                self._lock.wait_for(lambda: self._pending is not None or self._closing)
+                if self._closing:
+                    return
+                job, self._pending = self._pending, None
+            try:
+                result = self._solve(job)
+            except Exception as error:  # noqa: B902 - a solver bug must not kill the planner
+                result = PlanResult(None, f'solver error: {type(error).__name__}: {error}',
+                                    0.0, job['request'].cable_length, 0.0)
+            with self._lock:
+                newer = self._pending is not None
+                if not newer:
+                    self._solved = (job, result)
+            if newer:
+                # Computed for a target that a newer one replaced while it was solving.
+                self._report_superseded(job)
+            else:
+                self._solved_signal.trigger()
+
+    def _solve(self, job):
+        prepared, num_steps = job['request'], job['num_steps']
+        if job['method'] == 'energy':
+            return energy.plan(prepared.start, prepared.target).to_plan_result(num_steps)
+        self.scope.w_smooth, self.scope.w_guide = job['w_smooth'], job['w_guide']
+        options = {}
+        if job['solver_time_limit'] > 0.0:
+            options['time_limit'] = job['solver_time_limit']
+        guide = GUIDES[job['guide']](prepared.start, prepared.target, num_steps)
+        return self.scope.plan(prepared.start, prepared.target, num_steps, guide=guide,
+                               cable_length=prepared.cable_length, **options)
+
+    # --- outputs (executor thread, plan group) ------------------------------------------------
+
+    def _on_solved(self):
+        with self._lock:
+            solved, self._solved = self._solved, None
+        if solved is None:
+            return
+        job, result = solved
         values = [('solve_time_s', f'{result.solve_time:.6f}'), ('status', result.status),
-                  ('method', self.param('method')), ('solve_path', result.solve_path),
+                  ('method', job['method']), ('solve_path', result.solve_path),
                   ('compiled', result.compiled)]
         if not result.success:
-            self._report(False, f'solver failed: {result.status}', values)
+            self._report(job['id'], DiagnosticStatus.ERROR, f'solver failed: {result.status}',
+                         values)
             return
-        self.plan = result
-        self.plans += 1
-        self._publish(result, prepared, frame_id)
-        self._report(True, 'planned', values + [
+        self._stop_stream()
+        with self._lock:
+            self.plan = result
+            self.plans += 1
+        self._publish(result, job)
+        self._report(job['id'], DiagnosticStatus.OK, 'planned', values + [
             ('max_length_error_m', f'{result.max_length_error:.6f}'),
             ('smoothness', f'{result.smoothness:.6f}'),
             ('cable_length_m', f'{result.cable_length:.6f}'),
             ('num_points', result.trajectory.shape[1]),
             ('num_steps', result.trajectory.shape[0])])
 
-    def _solve(self, target_msg):
-        """Validate and solve a request: (request, result, frame); ValueError if invalid."""
-        current = self.current
-        if current is None:
-            raise ShapeError('no current_shape received yet: nothing to plan from')
-        prepared = request.prepare(
-            messages.path_to_points(current), messages.path_to_points(target_msg),
-            self.param('num_points'), self.param('length_tolerance'))
-        num_steps = self.param('num_steps')
-        if self.param('method') == 'energy':
-            result = energy.plan(prepared.start, prepared.target).to_plan_result(num_steps)
-            return prepared, result, target_msg.header.frame_id or current.header.frame_id
-        self.scope.w_smooth, self.scope.w_guide = self.param('w_smooth'), self.param('w_guide')
-        options = {}
-        if self.param('solver_time_limit') > 0.0:
-            options['time_limit'] = self.param('solver_time_limit')
-        guide = GUIDES[self.param('guide')](prepared.start, prepared.target, num_steps)
-        result = self.scope.plan(prepared.start, prepared.target, num_steps, guide=guide,
-                                 cable_length=prepared.cable_length, **options)
-        return prepared, result, target_msg.header.frame_id or current.header.frame_id
-
-    def _publish(self, result, prepared, frame_id):
-        step = self.param('step_duration')
+    def _publish(self, result, job):
+        step, frame_id = job['step_duration'], job['frame_id']
         stamp_ns = self.get_clock().now().nanoseconds
         header = Header(frame_id=frame_id, stamp=messages.time_from_nanoseconds(stamp_ns))
-        z = prepared.plane_z
+        z = job['request'].plane_z
         trajectory = result.trajectory
         self.trajectory_pub.publish(messages.trajectory_to_msg(trajectory, header, step, z))
         self.gripper_pub.publish(
             messages.gripper_trajectory_to_msg(trajectory, header, step, z))
         self.markers_pub.publish(messages.shapes_to_markers(trajectory, header, z))
         positions, yaws = messages.gripper_poses(trajectory)
-        self._start_stream(positions, yaws, frame_id, stamp_ns, step, z)
-
-    def _start_stream(self, positions, yaws, frame_id, stamp_ns, step, plane_z):
-        # A new plan replaces the stream of the old one: no stale waypoint after the switch.
-        self._stop_stream()
         self._stream = {'positions': positions, 'yaws': yaws, 'frame_id': frame_id,
                         'stamp_ns': stamp_ns, 'step_ns': int(round(step * 1e9)),
-                        'plane_z': plane_z, 'next': 0}
+                        'plane_z': z, 'next': 0}
         self._send_waypoint()
         if self._stream is not None:
-            self._stream_timer = self.create_timer(step, self._send_waypoint)
+            self._stream_timer = self.create_timer(step, self._send_waypoint,
+                                                   callback_group=self._plan_group)
 
     def _stop_stream(self):
+        # A new plan replaces the stream of the old one: no stale waypoint after the switch.
         if self._stream_timer is not None:
             self._stream_timer.cancel()
             self.destroy_timer(self._stream_timer)
@@ -199,18 +268,49 @@ class PlannerNode(Node):
         if stream['next'] >= len(stream['positions']):
             self._stop_stream()
 
-    def _report(self, ok, message, values=()):
-        values = [('request', self.requests)] + list(values)
-        text = f'target {self.requests}: {message} ' + ' '.join(
-            f'{k}={v}' for k, v in values[1:])
+    # --- status -------------------------------------------------------------------------------
+
+    def _report_superseded(self, job):
+        self._report(job['id'], DiagnosticStatus.WARN,
+                     f'superseded: target {job["id"]} was replaced by a newer target '
+                     'before its plan was published')
+
+    def _report(self, request_id, level, message, values=()):
+        text = f'target {request_id}: {message} ' + ' '.join(f'{k}={v}' for k, v in values)
         # rclpy refuses a logging call site that changes severity: one call per severity.
-        if ok:
+        if level == DiagnosticStatus.OK:
             self.get_logger().info(text)
+        elif level == DiagnosticStatus.WARN:
+            self.get_logger().warning(text)
         else:
             self.get_logger().error(text)
-        self._publish_diagnostics(messages.diagnostic_status(
-            f'{NODE_NAME}: plan', ok, message, values,
-            hardware_id=self.get_fully_qualified_name()))
+        status = messages.diagnostic_status(
+            f'{NODE_NAME}: plan', level == DiagnosticStatus.OK, message,
+            [('request', request_id)] + list(values),
+            hardware_id=self.get_fully_qualified_name())
+        status.level = level
+        self._publish_diagnostics(status)
+
+    def _report_state(self):
+        # Like diagnostic_updater's 1 Hz status: whether the planner can plan right now.
+        with self._lock:
+            current, stamp = self.current, self._current_stamp
+            values = [('requests', self.requests), ('plans', self.plans),
+                      ('solving', self._pending is not None or self._solved is not None),
+                      ('streaming', self._stream is not None)]
+        if current is None:
+            status = messages.diagnostic_status(
+                f'{NODE_NAME}: state', False, 'waiting for current_shape', values,
+                hardware_id=self.get_fully_qualified_name())
+            status.level = DiagnosticStatus.WARN
+        else:
+            age = (self.get_clock().now() - stamp).nanoseconds * 1e-9
+            status = messages.diagnostic_status(
+                f'{NODE_NAME}: state', True, 'ready', values + [
+                    ('current_shape_points', len(current.poses)),
+                    ('current_shape_age_s', f'{age:.3f}')],
+                hardware_id=self.get_fully_qualified_name())
+        self._publish_diagnostics(status)
 
     def _publish_diagnostics(self, status):
         array = DiagnosticArray(status=[status])

@@ -34,18 +34,28 @@ class PlanRequest:
     plane_z: float = 0.0
 
 
-def prepare(start_points, target_points, num_points, length_tolerance):
+def prepare(start_points, target_points, num_points, length_tolerance, planar_tolerance=1e-3,
+            start_frame='', target_frame=''):
     """
     Validate and resample a planning request.
 
     Parameters
     ----------
-    start_points, target_points : array_like, shape (M, 3)
-        The received points (x, y, z); M may differ between the two and from N.
+    start_points : array_like, shape (M, 3)
+        The cable's current points (x, y, z).
+    target_points : array_like, shape (K, 3)
+        The target's points (x, y, z); K may differ from M and from N.
     num_points : int
-        N, the nodes to resample both shapes to.
+        N. A shape of another number of points is resampled to N nodes at equal arc length; a
+        shape of N points is taken as the cable's nodes, as it is.
     length_tolerance : float
         How much (m) the target's length may differ from the cable's.
+    planar_tolerance : float
+        How far (m) any z may be from the cable's plane (the current shape's first z).
+    start_frame : str
+        The current shape's frame; '' for unknown.
+    target_frame : str
+        The target's frame; '' takes the current shape's.
 
     Returns
     -------
@@ -54,15 +64,29 @@ def prepare(start_points, target_points, num_points, length_tolerance):
     Raises
     ------
     ShapeError
-        With the reason: too few points, non-finite values, zero-length segments, or a target
-        whose length differs from the cable's by more than ``length_tolerance``.
+        With the reason: too few points, non-finite values, zero-length segments, frames that
+        differ, points off the plane, or a target whose length differs from the cable's by more
+        than ``length_tolerance``.
 
     """
+    if target_frame and start_frame and target_frame != start_frame:
+        raise ShapeError(f"target shape is in frame '{target_frame}' but the current shape in "
+                         f"'{start_frame}': send the target in the cable's frame")
     start = shapes.as_shape(start_points, name='current shape')
     target = shapes.as_shape(target_points, name='target shape')
-    plane_z = float(start[0, 2]) if start.shape[1] == 3 else 0.0
-    start = shapes.resample(start[:, :2], num_points)
-    target = shapes.resample(target[:, :2], num_points)
+    plane_z = 0.0
+    if start.shape[1] == 3:
+        plane_z = float(start[0, 2])
+        for name, shape in (('current shape', start), ('target shape', target)):
+            off = np.abs(shape[:, 2] - plane_z)
+            if off.max() > planar_tolerance:
+                worst = int(np.argmax(off))
+                raise ShapeError(
+                    f"{name} leaves the cable's plane z = {plane_z:.4f} m: point {worst} is "
+                    f'at z = {shape[worst, 2]:.4f} m, {off[worst]:.4f} m off (planar_tolerance '
+                    f'{planar_tolerance:.4f} m; planning is 2D)')
+    start = _to_nodes(start[:, :2], num_points)
+    target = _to_nodes(target[:, :2], num_points)
     cable_length = float(shapes.length(start))
     target_length = float(shapes.length(target))
     difference = target_length - cable_length
@@ -73,6 +97,14 @@ def prepare(start_points, target_points, num_points, length_tolerance):
             f'length_tolerance {length_tolerance:.4f} m (an inextensible cable cannot reach it)')
     return PlanRequest(start=start, target=target, cable_length=cable_length,
                        plane_z=plane_z)
+
+
+def _to_nodes(points, num_points):
+    # A shape that already has N nodes is the cable's own nodes (e.g. a shape measured or
+    # simulated mid-motion, unevenly spaced): resampling it would move material points along it.
+    if len(points) == num_points:
+        return points.copy()
+    return shapes.resample(points, num_points)
 
 
 def points_from_flat(values, dimension=2, name='points'):

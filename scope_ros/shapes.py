@@ -126,8 +126,12 @@ def tangents(shape):
     def normalised(vectors):
         # A zero vector (duplicate points, a hairpin) has no direction: it stays zero.
         norm = np.linalg.norm(vectors, axis=-1, keepdims=True)
-        return np.divide(vectors, norm, out=np.zeros_like(vectors), where=norm > 0.0)
+        with np.errstate(invalid='ignore'):     # non-finite input stays non-finite
+            return np.divide(vectors, norm, out=np.zeros_like(vectors), where=norm > 0.0)
 
+    shape = np.asarray(shape, dtype=float)
+    if shape.shape[0] < 2:
+        return np.zeros_like(shape)
     unit = normalised(segments(shape))
     return normalised(np.concatenate([unit[:1], unit[:-1] + unit[1:], unit[-1:]], axis=0))
 

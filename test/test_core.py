@@ -62,13 +62,33 @@ def test_task_placement_mirrors_the_start_and_shifts_the_target():
 def test_prepare_resamples_and_refuses_a_target_of_another_length():
     start, target = tasks.task('U->QSW')
     as3d = np.column_stack([start, np.full(len(start), 0.25)])
-    dense = shapes.resample(np.column_stack([target, np.zeros(len(target))]), 200)
+    dense = shapes.resample(np.column_stack([target, np.full(len(target), 0.25)]), 200)
     prepared = request.prepare(as3d, dense, 15, length_tolerance=0.01)
     assert prepared.start.shape == prepared.target.shape == (15, 2)
     assert prepared.plane_z == 0.25
     assert prepared.cable_length == pytest.approx(shapes.length(prepared.start))
     with pytest.raises(ShapeError, match=r'shorter by 0\.06\d\d m, beyond length_tolerance'):
-        request.prepare(as3d, dense * 0.9, 15, length_tolerance=0.01)
+        request.prepare(as3d, dense * [0.9, 0.9, 1.0], 15, length_tolerance=0.01)
+
+
+@pytest.mark.parametrize('change, reason', [
+    (lambda t: t + [0.0, 0.0, 0.01], r"target shape leaves the cable's plane z = 0\.2500 m: "
+     r'point 0 is at z = 0\.2600 m, 0\.0100 m off'),
+    (lambda t: t + np.outer(np.linspace(0, 1, len(t)), [0, 0, 0.1]), 'point 19 is at'),
+])
+def test_prepare_refuses_points_off_the_cables_plane(change, reason):
+    start, target = (np.column_stack([s, np.full(len(s), 0.25)]) for s in tasks.task('I->S'))
+    request.prepare(start, target + [0, 0, 5e-4], 20, 0.01, planar_tolerance=1e-3)
+    with pytest.raises(ShapeError, match=reason):
+        request.prepare(start, change(target), 20, 0.01, planar_tolerance=1e-3)
+
+
+def test_prepare_refuses_a_target_in_another_frame():
+    start, target = tasks.task('I->S')
+    with pytest.raises(ShapeError, match="target shape is in frame 'camera' but the current "
+                       "shape in 'world'"):
+        request.prepare(start, target, 20, 0.01, start_frame='world', target_frame='camera')
+    request.prepare(start, target, 20, 0.01, start_frame='world', target_frame='')
 
 
 # --- SCOPE against independent checks (scope-method.md sections 1-4) -------------------------

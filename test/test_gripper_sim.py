@@ -67,3 +67,30 @@ def test_a_plan_for_another_cable_is_refused():
     trajectory, sim = plan_and_sim()
     with pytest.raises(ValueError, match='does not match the cable'):
         sim.set_plan(trajectory[:, :10], 0, np.arange(5) * 0.1)
+
+
+def test_a_waypoint_outside_the_workspace_is_clamped_with_a_warning():
+    trajectory, _ = plan_and_sim()
+    sim = MockGripper(trajectory[0], 10.0, workspace=[[-1.0, 0.7], [-1.0, 1.0]])
+    sim.set_plan(trajectory, 0, np.arange(5) * 0.1)
+    for k in range(5):
+        send(sim, trajectory, k)
+        sim.advance(0.1)
+    right = sim.poses[SIDES[1]].position
+    assert trajectory[-1, -1, 0] > 0.7 and right[0] == 0.7       # the target was out of reach
+    assert any('right_gripper waypoint' in w and 'outside the workspace' in w
+               for w in sim.warnings)
+
+
+def test_a_waypoint_beyond_the_speed_limit_is_followed_at_the_limit_with_a_warning():
+    trajectory, sim = plan_and_sim(max_speed=0.05)
+    sim.set_plan(trajectory, 0, np.arange(5) * 0.1)
+    send(sim, trajectory, 0)
+    sim.advance(0.1)
+    assert sim.warnings == []
+    send(sim, trajectory, 1)
+    before = sim.poses[SIDES[1]].position.copy()
+    sim.advance(0.1)
+    assert np.linalg.norm(sim.poses[SIDES[1]].position - before) == pytest.approx(0.005)
+    assert any('right_gripper waypoint 1 needs' in w and 'beyond max_speed 0.050' in w
+               for w in sim.warnings)

@@ -49,20 +49,29 @@ class Client:
         return [s for array in self.diagnostics.messages for s in array.status
                 if s.name == name]
 
-    def send(self, planner, current=None, target=None, frame='world'):
-        """Publish the current shape (if given) until the planner has it, then the target."""
-        assert wait_until(lambda: self.target_pub.get_subscription_count() > 0
-                          and self.current_pub.get_subscription_count() > 0)
-        header = Header(frame_id=frame)
-        if current is not None:
-            path = messages.shape_to_path(np.asarray(current), header)
-            planner.current = None
-            assert wait_until(lambda: self.current_pub.publish(path) or planner.current)
+    def set_current(self, planner, current, frame='world'):
+        """Publish the current shape until the planner has it."""
+        assert wait_until(lambda: self.current_pub.get_subscription_count() > 0)
+        path = messages.shape_to_path(np.asarray(current), Header(frame_id=frame))
+        planner.current = None
+        assert wait_until(lambda: self.current_pub.publish(path) or planner.current)
+
+    def publish_target(self, target, frame='world'):
+        """Publish a target (points (M, 2) or (M, 3)) once; return the status count before."""
+        assert wait_until(lambda: self.target_pub.get_subscription_count() > 0)
         count = len(self.statuses())
-        self.target_pub.publish(messages.shape_to_path(np.asarray(target), header))
+        self.target_pub.publish(
+            messages.shape_to_path(np.asarray(target), Header(frame_id=frame)))
+        return count
+
+    def send(self, planner, current=None, target=None, frame='world', target_frame=None):
+        """Publish the current shape (if given), then the target; return its outcome."""
+        if current is not None:
+            self.set_current(planner, current, frame)
+        count = self.publish_target(target, frame if target_frame is None else target_frame)
         assert self.diagnostics.wait_for(
             lambda _: len(self.statuses()) > count), 'no outcome on /diagnostics'
-        return self.statuses()[-1]
+        return self.statuses()[count]
 
 
 @pytest.fixture
@@ -168,12 +177,19 @@ def bad_targets():
     nan = target.copy()
     nan[4, 1] = np.nan
     duplicate = np.insert(target, 5, target[5], axis=0)
+    infinite = target.copy()
+    infinite[0, 0] = np.inf
+    lifted = np.column_stack([target, np.linspace(0.0, 0.05, len(target))])
     return [
         ('no current shape', None, target, 'no current_shape received yet'),
+        ('empty path', start, np.zeros((0, 2)), 'target shape has 0 points; at least 3'),
+        ('one pose', start, target[:1], 'target shape has 1 points; at least 3'),
         ('two poses', start, target[:2], 'target shape has 2 points; at least 3'),
         ('NaN', start, nan, 'target shape has a non-finite coordinate at point 4'),
+        ('infinite', start, infinite, 'target shape has a non-finite coordinate at point 0'),
         ('duplicate points', start, duplicate, 'zero-length segment between points 5 and 6'),
         ('too long', start, target * 1.2, 'longer by 0.13'),
+        ('out of plane', start, lifted, "target shape leaves the cable's plane z = 0.0000 m"),
     ]
 
 

@@ -1,0 +1,197 @@
+"""Robustness of the planner node: big inputs, preemption, failures, parameters, a storm."""
+
+import collections
+
+from conftest import Collector, WAIT
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from hypothesis import given, HealthCheck, settings, strategies as st
+import numpy as np
+from rclpy.parameter import Parameter
+from scope_ros import guides, messages, scope, shapes, tasks
+from scope_ros.planner_node import PlannerNode, RELIABLE
+from test_planner_node import Client
+
+
+def make_planner(ros, **overrides):
+    overrides.setdefault('step_duration', 0.01)
+    return ros.add(PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in overrides.items()]))
+
+
+def test_a_target_in_another_frame_is_refused(ros):
+    planner = make_planner(ros)
+    client = Client(ros)
+    start, target = tasks.task('I->S')
+    status = client.send(planner, start, target, frame='world', target_frame='camera')
+    assert status.level == DiagnosticStatus.ERROR
+    assert "target shape is in frame 'camera' but the current shape in 'world'" in status.message
+
+
+def test_a_target_of_100000_poses_is_resampled_and_planned(ros):
+    planner = make_planner(ros)
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    dense = shapes.resample(target, 100_000)
+    status = client.send(planner, start, dense)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert planner.plan.trajectory.shape == (20, 20, 2)
+    np.testing.assert_allclose(planner.plan.trajectory[-1], target, atol=1e-6)
+
+
+def test_a_new_target_preempts_the_streaming_plan(ros):
+    planner = make_planner(ros, step_duration=0.1)
+    client = Client(ros)
+    left = Collector()
+    client.node.create_subscription(PoseStamped, 'left_gripper/waypoint', left, RELIABLE)
+    start, first_target = tasks.task('QSW->HSW')
+    assert client.send(planner, start, first_target).level == DiagnosticStatus.OK
+    assert client.trajectories.wait_for()
+    assert left.wait_for(lambda msgs: len(msgs) >= 3)
+    # The cable has moved: the second plan must start from where it is now.
+    first_plan = messages.trajectory_from_msg(client.trajectories.messages[0])[0]
+    moved = first_plan[3]
+    second_target = tasks.benchmark_shape('S', 20, 'target')
+    client.set_current(planner, moved)
+    assert client.send(planner, None, second_target).level == DiagnosticStatus.OK
+    assert client.trajectories.wait_for(lambda msgs: len(msgs) >= 2)
+    second = client.trajectories.messages[1]
+    second_plan = messages.trajectory_from_msg(second)[0]
+    np.testing.assert_allclose(second_plan[0], moved, atol=1e-5)
+    switch = messages.time_nanoseconds(second.header.stamp)
+    assert left.wait_for(lambda msgs: sum(
+        messages.time_nanoseconds(m.header.stamp) >= switch for m in msgs) >= 20)
+    stamps = [messages.time_nanoseconds(m.header.stamp) for m in left.messages]
+    first_new = next(i for i, stamp in enumerate(stamps) if stamp >= switch)
+    assert all(stamp >= switch for stamp in stamps[first_new:]), 'stale waypoint after switch'
+    assert first_new < 20, 'the first stream was not cut short'
+    received = np.array([[m.pose.position.x, m.pose.position.y]
+                         for m in left.messages[first_new:]])
+    np.testing.assert_allclose(received, second_plan[:, 0], atol=1e-12)
+
+
+def test_a_solver_time_limit_hit_is_a_failure_and_nothing_is_published(ros):
+    planner = make_planner(ros, guide='angle', w_guide=10.0, solver_time_limit=1e-6)
+    client = Client(ros)
+    start, target = tasks.task('I->S')
+    status = client.send(planner, start, target)
+    assert status.level == DiagnosticStatus.ERROR
+    assert status.message == ('solver failed: user_limit (a solver limit, time_limit, '
+                              'was hit)')
+    assert planner.plan is None and client.trajectories.messages == []
+    planner.set_parameters([Parameter('solver_time_limit', value=0.0)])
+    status = client.send(planner, None, target)
+    assert status.level == DiagnosticStatus.OK
+    # The same request, solved: it needs Clarabel (the closed form does not certify).
+    assert {kv.key: kv.value for kv in status.values}['solve_path'] in ('end_cones', 'conic')
+
+
+def test_parameter_changes_apply_to_the_next_plan_and_compile_once(ros):
+    planner = make_planner(ros)
+    client = Client(ros)
+    start, target = tasks.task('U->QSW')
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    assert planner.scope.compilations == 1
+    refused = planner.set_parameters([Parameter('num_steps', value=1)])[0]
+    assert not refused.successful and planner.param('num_steps') == 20
+    assert planner.set_parameters([Parameter('num_steps', value=9)])[0].successful
+    for _ in range(3):
+        assert client.send(planner, None, target).level == DiagnosticStatus.OK
+        assert planner.plan.trajectory.shape[0] == 9
+    assert planner.scope.compilations == 2
+    planner.set_parameters([Parameter('w_guide', value=0.5)])
+    client.send(planner, None, target)
+    client.send(planner, None, target)
+    assert planner.scope.compilations == 3
+
+
+def test_a_long_solve_does_not_hold_up_the_other_callbacks(ros):
+    planner = make_planner(ros, method='energy')
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    client.set_current(planner, start)
+    slow = client.publish_target(target)                  # about a second of baseline
+    bad = target.copy()
+    bad[3, 0] = np.nan
+    client.publish_target(bad)
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= slow + 2)
+    first, second = client.statuses()[slow:slow + 2]
+    assert first.level == DiagnosticStatus.ERROR and 'non-finite' in first.message
+    assert second.level == DiagnosticStatus.OK and planner.plan.solve_path == 'energy'
+
+
+def storm_messages():
+    """Hypothesis strategy: (kind, points, frame) of valid and malformed targets."""
+    shapes_ = [tasks.benchmark_shape(name, 20, 'target') for name in ('HSW', 'S', 'U', 'L')]
+
+    @st.composite
+    def message(draw):
+        base = shapes_[draw(st.integers(0, len(shapes_) - 1))]
+        angle = draw(st.floats(-np.pi, np.pi))
+        rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+        points = base @ rotation.T + draw(st.tuples(st.floats(-1, 1), st.floats(-1, 1)))
+        points = np.column_stack([points, np.zeros(len(points))])
+        kind = draw(st.sampled_from(['valid', 'valid', 'empty', 'few', 'nan', 'inf',
+                                     'duplicate', 'short', 'frame', 'off plane']))
+        i = draw(st.integers(0, len(points) - 1))
+        frame = 'world'
+        if kind == 'empty':
+            points = points[:0]
+        elif kind == 'few':
+            points = points[:draw(st.integers(1, 2))]
+        elif kind in ('nan', 'inf'):
+            points[i, draw(st.integers(0, 2))] = np.nan if kind == 'nan' else -np.inf
+        elif kind == 'duplicate':
+            points = np.insert(points, i, points[i], axis=0)
+        elif kind == 'short':
+            points = points[:draw(st.integers(3, len(points) - 2))]
+        elif kind == 'frame':
+            frame = draw(st.sampled_from(['map', 'camera', 'base_link']))
+        elif kind == 'off plane':
+            points[i, 2] = draw(st.sampled_from([-1, 1])) * draw(st.floats(0.002, 10.0))
+        return kind, points, frame
+
+    return st.lists(message(), min_size=1, max_size=6)
+
+
+def test_a_storm_of_malformed_and_valid_targets(ros):
+    planner = make_planner(ros)
+    client = Client(ros)
+    start = tasks.benchmark_shape('QSW', 20, 'start')
+    client.set_current(planner, start)
+    counts = collections.Counter()
+
+    @settings(max_examples=25, deadline=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(storm_messages())
+    def storm(batch):
+        for kind, points, frame in batch:
+            status = client.send(planner, None, points, target_frame=frame)
+            counts['sent'] += 1
+            if kind == 'valid':
+                assert status.level == DiagnosticStatus.OK, status.message
+                counts['plans'] += 1
+            else:
+                assert status.level == DiagnosticStatus.ERROR, (kind, status.message)
+                assert status.message.startswith('rejected: '), status.message
+                counts['errors'] += 1
+                counts[kind] += 1
+
+    storm()
+    target = tasks.benchmark_shape('HSW', 20, 'target')
+    final = client.send(planner, None, target)
+    counts['sent'] += 1
+    print(f'storm: {counts["sent"]} messages sent, {counts["errors"]} errors reported, '
+          f'{counts["plans"] + 1} plans made; by kind: '
+          f'{ {k: v for k, v in counts.items() if k not in ("sent", "errors", "plans")} }')
+    assert final.level == DiagnosticStatus.OK
+    expected = scope.ScopePlanner().plan(start, target, 20, guide=guides.linear(
+        start, target, 20)).trajectory
+    np.testing.assert_allclose(planner.plan.trajectory, expected, atol=1e-5)
+    # Exactly one status per message: nothing doubled, nothing lost.
+    statuses = client.statuses()
+    assert len(statuses) == counts['sent']
+    assert sum(s.level == DiagnosticStatus.ERROR for s in statuses) == counts['errors']
+    assert planner.requests == counts['sent'] and planner.plans == counts['plans'] + 1
+    assert client.diagnostics.wait_for(lambda _: any(
+        s.message == 'ready' for s in client.statuses('scope_planner: state')), WAIT)

@@ -161,11 +161,12 @@ def test_a_storm_of_malformed_and_valid_targets(ros):
     client.set_current(planner, start)
     counts = collections.Counter()
 
-    @settings(max_examples=25, deadline=None, derandomize=True,
+    @settings(max_examples=50, deadline=None, derandomize=True,
               suppress_health_check=[HealthCheck.too_slow])
     @given(storm_messages())
     def storm(batch):
         for kind, points, frame in batch:
+            last_plan = planner.plan
             status = client.send(planner, None, points, target_frame=frame)
             counts['sent'] += 1
             if kind == 'valid':
@@ -174,6 +175,7 @@ def test_a_storm_of_malformed_and_valid_targets(ros):
             else:
                 assert status.level == DiagnosticStatus.ERROR, (kind, status.message)
                 assert status.message.startswith('rejected: '), status.message
+                assert planner.plan is last_plan          # the last good plan is kept
                 counts['errors'] += 1
                 counts[kind] += 1
 

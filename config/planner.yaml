@@ -8,6 +8,6 @@ scope_planner:
     w_guide: 0.1            # w2: guide weight (the paper advises w1 >> w2)
     length_tolerance: 0.01  # m: largest target-length difference accepted
     guide: linear           # SCOPE guide: linear or angle
-    method: scope           # scope, or energy (the baseline, for comparison)
+    method: scope           # scope, scope_inextensible, or energy (the baseline)
     solver_time_limit: 0.0  # s per plan; 0 = no limit
     planar_tolerance: 0.001 # m: largest distance of any point from the cable's plane

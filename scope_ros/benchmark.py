@@ -25,6 +25,7 @@ import cvxpy as cp
 import numpy as np
 
 from scope_ros import energy, guides, shapes, tasks
+from scope_ros.inextensible import InextensiblePlanner
 from scope_ros.scope import CLARABEL_SETTINGS, ScopePlanner, segment_length_bound
 
 PAPER = {
@@ -128,6 +129,14 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
                                f'{c_result.status}, plain {plain is not None})')
         trajectory = result.trajectory
         plans[f'scope_{guide_name}'] = trajectory
+        progress(f'{name}: SCOPE inextensible, {guide_name} guide')
+        inextensible = InextensiblePlanner(ScopePlanner(w_smooth, w_guide))
+        i_first, i_times, i_result = timed(
+            lambda: inextensible.plan(start, target, num_steps, guide), repeats)
+        if not i_result.success:
+            raise RuntimeError(f'{name}: the inextensible refinement failed: '
+                               f'{i_result.status}')
+        plans[f'inextensible_{guide_name}'] = i_result.trajectory
         rows.append(_row(name, f'SCOPE ({guide_name} guide)', first, times, trajectory,
                          target, cable_length, extra={
                              'solve_path': result.solve_path,
@@ -139,6 +148,9 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
                              'diff_vs_plain_m': float(np.abs(trajectory - plain).max()),
                              'diff_vs_compiled_m': float(
                                  np.abs(trajectory - c_result.trajectory).max())}))
+        rows.append(_row(name, f'SCOPE inextensible ({guide_name} guide)', i_first, i_times,
+                         i_result.trajectory, target, cable_length,
+                         extra={'solve_path': i_result.solve_path}))
     progress(f'{name}: energy-based baseline')
     e_first, e_times, e_result = timed(lambda: energy.plan(start, target),
                                        max(repeats // 5, 1))
@@ -150,10 +162,9 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
     mean, worst = e_result.final_error
     row['final_error_mean_m'], row['final_error_max_m'] = mean, worst
     rows.append(row)
-    ours_median = min(r['median_s'] for r in rows[:2])
-    for r in rows[:2]:
+    for r in rows[:-1]:
         r['speedup_vs_energy'] = float(np.median(e_times) / r['median_s'])
-    row['speedup_vs_energy'] = float(np.median(e_times) / ours_median)
+    row['speedup_vs_energy'] = 1.0
     return rows, plans
 
 
@@ -162,8 +173,10 @@ def _row(task, method, first, times, trajectory, target, cable_length, extra=())
     paper = PAPER.get(task)
     paper_time = paper_error = ''
     if paper:
-        paper_time, paper_error = (paper[0], paper[1]) if method.startswith('SCOPE') else (
-            paper[2], paper[3])
+        if method.startswith('SCOPE ('):
+            paper_time, paper_error = paper[0], paper[1]
+        elif method == 'energy-based':
+            paper_time, paper_error = paper[2], paper[3]
     row = {
         'task': task, 'method': method, 'N': trajectory.shape[1], 'T': trajectory.shape[0],
         'first_call_s': first, 'median_s': float(np.median(times)),
@@ -204,7 +217,7 @@ def markdown(rows, machine):
         '|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
-        if not r['method'].startswith('SCOPE'):
+        if not r['method'].startswith('SCOPE ('):
             continue
         guide = r['method'].split('(')[1].split()[0]
         lines.append(

@@ -20,6 +20,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, 
 from rclpy.qos import ReliabilityPolicy
 from scope_ros import energy, messages, node_runner, request
 from scope_ros.guides import GUIDES
+from scope_ros.inextensible import InextensiblePlanner
 from scope_ros.node_parameters import declare, Spec
 from scope_ros.scope import PlanResult, ScopePlanner
 from scope_ros.shapes import ShapeError
@@ -41,9 +42,10 @@ PARAMETERS = (
          'largest difference (m) between the target length and the cable length', 0.0, 1.0),
     Spec('guide', 'linear', 'SCOPE guide: linear (interpolation of every node) or angle '
          '(segment angles turned from start to target)', choices=tuple(GUIDES)),
-    Spec('method', 'scope', 'planning method: scope (the convex problem) or energy (the '
+    Spec('method', 'scope', 'planning method: scope (the convex problem), scope_inextensible '
+         '(SCOPE, then convex refinements to every segment at its length) or energy (the '
          'energy-based baseline, for comparison; planar, seconds per plan)',
-         choices=('scope', 'energy')),
+         choices=('scope', 'scope_inextensible', 'energy')),
     Spec('solver_time_limit', 0.0, 'Clarabel time limit per plan (s); 0 = none; hitting it '
          'is a failure', 0.0, 3600.0),
     Spec('planar_tolerance', 0.001, 'largest distance (m) of any input point from the '
@@ -73,6 +75,7 @@ class PlannerNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         declare(self, PARAMETERS)
         self.scope = ScopePlanner()          # used by the worker thread only
+        self.inextensible = InextensiblePlanner(self.scope)
         self._lock = threading.Condition()
         self.current = None
         self._current_stamp = None
@@ -195,6 +198,9 @@ class PlannerNode(Node):
         if job['solver_time_limit'] > 0.0:
             options['time_limit'] = job['solver_time_limit']
         guide = GUIDES[job['guide']](prepared.start, prepared.target, num_steps)
+        if job['method'] == 'scope_inextensible':
+            return self.inextensible.plan(prepared.start, prepared.target, num_steps, guide,
+                                          cable_length=prepared.cable_length, **options)
         return self.scope.plan(prepared.start, prepared.target, num_steps, guide=guide,
                                cable_length=prepared.cable_length, **options)
 

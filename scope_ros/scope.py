@@ -457,14 +457,13 @@ CLARABEL_STATUS = {
 """Clarabel's statuses in cvxpy's words; only 'Solved' is a success."""
 
 
-class ConicProblem:
+class QuadraticForm:
     """
-    SCOPE as Clarabel's standard form, assembled once per size and weights.
+    SCOPE's objective over the interior steps x as ``0.5 x' P x + q' x + const``.
 
-    Variables x: the interior steps' positions, x[((t - 1) N + i) d + k] = p[t, i, k]. The
-    objective w1 |D x + c|^2 + w2 |G x - g|^2 gives a fixed P = 2 (w1 D'D + w2 G'G) and a q that
-    depends on the start, target and guide; each cone (l0, p[t, i+1] - p[t, i]) gives fixed rows
-    of A and l0 in b. A plan updates q and b of a persistent solver and solves.
+    x[((t - 1) N + i) d + k] = p[t, i, k]. The objective w1 |D x + c|^2 + w2 |G x - g|^2 gives a
+    fixed P = 2 (w1 D'D + w2 G'G) (upper triangle, as Clarabel takes it) and a q that depends on
+    the start, target and guide.
 
     Parameters
     ----------
@@ -482,8 +481,7 @@ class ConicProblem:
     """
 
     def __init__(self, num_points, num_steps, dimension, w_smooth, w_guide):
-        N, T, d = num_points, num_steps, dimension
-        self.shape = (N, T, d)
+        N, T, d = self.shape = (num_points, num_steps, dimension)
         nd = N * d
         time_diff = sp.diags([-1.0, 1.0], [0, 1], shape=(T - 1, T), format='csc')
         along_time = sp.kron(time_diff, sp.identity(nd), format='csc')
@@ -492,9 +490,34 @@ class ConicProblem:
                                    format='csc')
         pick = sp.kron(sp.identity(N, format='csc')[1:N - 1], sp.identity(d), format='csc')
         self._guided = sp.kron(sp.identity(T - 2), pick, format='csc')   # G
-        P = 2.0 * (w_smooth * (self._inner.T @ self._inner)
-                   + w_guide * (self._guided.T @ self._guided))
         self._w = (w_smooth, w_guide)
+        self.P = sp.triu(2.0 * (w_smooth * (self._inner.T @ self._inner)
+                                + w_guide * (self._guided.T @ self._guided)), format='csc')
+
+    def linear_term(self, start, target, guide):
+        """Return q for start, target (N, d) and guide (T, N, d)."""
+        N, T, d = self.shape
+        w_smooth, w_guide = self._w
+        c = self._boundary @ np.concatenate([start.ravel(), target.ravel()])
+        g = guide[1:T - 1, 1:N - 1].ravel()
+        return 2.0 * (w_smooth * (self._inner.T @ c) - w_guide * (self._guided.T @ g))
+
+
+class ConicProblem:
+    """
+    SCOPE as Clarabel's standard form, assembled once per size and weights.
+
+    The objective is :class:`QuadraticForm`'s; each cone (l0, p[t, i+1] - p[t, i]) gives fixed
+    rows of A and l0 in b. A plan updates q and b of a persistent solver and solves.
+
+    Its arguments are :class:`QuadraticForm`'s: (N, T, d, w_smooth, w_guide).
+
+    """
+
+    def __init__(self, num_points, num_steps, dimension, w_smooth, w_guide):
+        N, T, d = num_points, num_steps, dimension
+        self.shape = (N, T, d)
+        self.form = QuadraticForm(N, T, d, w_smooth, w_guide)
         segment = sp.kron(sp.diags([-1.0, 1.0], [0, 1], shape=(N - 1, N)), sp.identity(d))
         rows = sp.kron(sp.identity(T - 2), segment, format='csr')       # (T-2)(N-1)d x n
         cones = (T - 2) * (N - 1)
@@ -504,7 +527,6 @@ class ConicProblem:
         self._A = sp.csc_matrix((rows.data, (order[:, 1:].ravel()[rows.row], rows.col)),
                                 shape=(cones * (d + 1), rows.shape[1]))
         self._l0_rows = order[:, 0]
-        self._P = sp.triu(P, format='csc')
         self._cones = [clarabel.SecondOrderConeT(d + 1)] * cones
         self._solver = None
         self._options = None
@@ -520,14 +542,11 @@ class ConicProblem:
     def solve(self, start, target, guide, segment_length, options):
         """Solve for start, target (N, d), guide (T, N, d) and l0; return (trajectory, status)."""
         N, T, d = self.shape
-        w_smooth, w_guide = self._w
-        c = self._boundary @ np.concatenate([start.ravel(), target.ravel()])
-        g = guide[1:T - 1, 1:N - 1].ravel()
-        q = 2.0 * (w_smooth * (self._inner.T @ c) - w_guide * (self._guided.T @ g))
+        q = self.form.linear_term(start, target, guide)
         b = np.zeros(self._A.shape[0])
         b[self._l0_rows] = segment_length
         if self._solver is None or options != self._options:
-            self._solver = clarabel.DefaultSolver(self._P, q, self._A, b, self._cones,
+            self._solver = clarabel.DefaultSolver(self.form.P, q, self._A, b, self._cones,
                                                   self._settings(options))
             self._options = dict(options)
         else:

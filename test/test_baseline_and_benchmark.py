@@ -109,11 +109,15 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
         rows = list(csv.DictReader(stream))
     assert [(r['task'], r['method']) for r in rows] == [
         (task, method) for task in ('QSW->HSW', 'U->QSW')
-        for method in ('SCOPE (linear guide)', 'SCOPE (angle guide)', 'energy-based')]
+        for method in ('SCOPE (linear guide)', 'SCOPE inextensible (linear guide)',
+                       'SCOPE (angle guide)', 'SCOPE inextensible (angle guide)',
+                       'energy-based')]
     for r in rows:
         assert int(r['N']) == 8 and int(r['T']) == 6
         assert float(r['median_s']) > 0 and float(r['max_length_error_m']) >= 0
-        if r['method'].startswith('SCOPE'):
+        if r['method'].startswith('SCOPE inextensible'):
+            assert float(r['max_length_error_m']) < 1e-3
+        elif r['method'].startswith('SCOPE'):
             assert float(r['diff_vs_plain_m']) < 1e-5 and float(r['final_error_max_m']) < 1e-9
             assert r['paper_time_s'] == str(benchmark.PAPER[r['task']][0])
     assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()

@@ -222,7 +222,8 @@ def test_the_state_diagnostic_says_whether_the_planner_can_plan(ros, planner):
     assert values['plans'] == '1' and values['current_shape_points'] == '20'
 
 
-@pytest.mark.parametrize('method, guide', [('scope', 'angle'), ('energy', 'linear')])
+@pytest.mark.parametrize('method, guide', [('scope', 'angle'), ('energy', 'linear'),
+                                           ('scope_inextensible', 'linear')])
 def test_the_guide_and_the_method_are_selectable(ros, method, guide):
     planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
         Parameter('step_duration', value=0.01), Parameter('num_points', value=10),
@@ -233,12 +234,16 @@ def test_the_guide_and_the_method_are_selectable(ros, method, guide):
     values = {kv.key: kv.value for kv in status.values}
     assert status.level == DiagnosticStatus.OK, status.message
     assert values['method'] == method
-    assert values['solve_path'] == ('energy' if method == 'energy' else 'closed_form')
+    assert values['solve_path'].startswith(
+        {'energy': 'energy', 'scope': 'closed_form'}.get(method, 'closed_form+inextensible'))
     if method == 'scope':
         # The node's plan is the core's with this guide, and not the one with the other.
         plans = {name: scope.ScopePlanner().plan(start, target, 20, guide=make(
             start, target, 20)).trajectory for name, make in guides.GUIDES.items()}
         np.testing.assert_allclose(planner.plan.trajectory, plans[guide], atol=1e-5)
         assert np.abs(planner.plan.trajectory - plans['linear']).max() > 1e-3
-    else:
+    elif method == 'energy':
         assert np.abs(planner.plan.trajectory[-1] - target).mean() < 5e-3
+    else:
+        assert planner.plan.max_length_error < 1e-3 < float(scope.ScopePlanner().plan(
+            start, target, 20).max_length_error)

@@ -1,0 +1,190 @@
+r"""
+Inextensible plans: SCOPE, then a short sequence of convex problems that makes every segment l_s.
+
+SCOPE only forbids stretching (``|e| <= l0``), so its plans compress the cable. From the SCOPE
+solution, each iteration linearises the segment-length condition ``|e| = l_s`` around the
+previous iterate (``|e| >= l_s`` is the concave side the convex-concave procedure linearises;
+here the convex side is linearised too, to its tangent plane) and solves
+
+.. math::
+
+    \min_x \; w_1 S(x) + w_2 M(x) \quad \text{s.t.} \quad
+    u_{t,i}^\top (p[t, i+1] - p[t, i]) = l_s, \qquad u = e_{prev} / |e_{prev}|
+
+with start and target hard: an equality-constrained convex QP. At a fixed point ``u`` is
+parallel to ``e`` and every segment is exactly l_s long (so the cone ``|e| <= l0`` holds too).
+The QP's Hessian is SCOPE's, block-diagonal per node and coordinate along time, so its inverse
+is formed once per size and weights; the KKT system reduces to the Schur complement
+``C H^-1 C^T``, block-tridiagonal along the cable, factorised once per iteration.
+"""
+
+import time
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from scope_ros import shapes
+from scope_ros.scope import PlanResult, QuadraticForm
+
+SEGMENT_TOLERANCE = 1e-5
+"""Stop when every segment is within this (m) of l_s: a length error of at most N - 1 times it."""
+
+MAX_ITERATIONS = 60
+"""Iterations at the most; a refinement that has not converged then is a failure."""
+
+DENSE_SCHUR_LIMIT = 3000
+"""Largest number of constraints solved through the dense Schur complement (else sparse KKT)."""
+
+
+class InextensibleProblem:
+    """
+    The refinement for one size (N, T, d) and weights, built once and reused between plans.
+
+    Its arguments are :class:`scope_ros.scope.QuadraticForm`'s: (N, T, d, w_smooth, w_guide).
+
+    """
+
+    def __init__(self, num_points, num_steps, dimension, w_smooth, w_guide):
+        N, T, d = self.shape = (num_points, num_steps, dimension)
+        self.form = QuadraticForm(N, T, d, w_smooth, w_guide)
+        n = T - 2
+        laplacian = 2.0 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1)
+        guided = np.linalg.inv(2.0 * (w_smooth * laplacian + w_guide * np.eye(n)))
+        unguided = np.linalg.inv(2.0 * w_smooth * laplacian)
+        self._inverse = np.stack([unguided] + [guided] * (N - 2) + [unguided])  # (N, n, n)
+        m = n * (N - 1)
+        self._dense = m <= DENSE_SCHUR_LIMIT
+        if not self._dense:
+            self._hessian = (self.form.P + sp.triu(self.form.P, k=1).T).tocsc()
+
+    def _solve_h(self, v):
+        """Return H^-1 v for v of shape (T-2, N, d): one small product per node."""
+        return np.einsum('its,sik->tik', self._inverse, v)
+
+    def _step(self, q, unit, rest):
+        """Solve the linearised QP for directions ``unit`` (T-2, N-1, d); return x (T-2, N, d)."""
+        N, T, d = self.shape
+        minus_f = -q.reshape(T - 2, N, d)
+        if not self._dense:
+            return self._step_sparse(minus_f, unit, rest)
+        y = self._solve_h(minus_f)
+        residual = np.einsum('tjk,tjk->tj', unit, np.diff(y, axis=1)) - rest   # (T-2, N-1)
+        inv = self._inverse
+        # S[(j,t),(j',t')]: diagonal blocks (H_j^-1 + H_{j+1}^-1) o (u_j u_j'), neighbours
+        # -H_{j+1}^-1 o (u_j u_{j+1}'); nothing further along the cable.
+        diagonal = (inv[:-1] + inv[1:]) * np.einsum('tjk,sjk->jts', unit, unit)
+        off = -inv[1:-1] * np.einsum('tjk,sjk->jts', unit[:, :-1], unit[:, 1:])
+        n, segments = T - 2, N - 1
+        schur = np.zeros((segments, n, segments, n))
+        j = np.arange(segments)
+        schur[j, :, j, :] = diagonal
+        schur[j[:-1], :, j[:-1] + 1, :] = off
+        schur[j[:-1] + 1, :, j[:-1], :] = off.transpose(0, 2, 1)
+        factor = scipy.linalg.cho_factor(schur.reshape(segments * n, segments * n))
+        lam = scipy.linalg.cho_solve(factor, residual.T.ravel()).reshape(segments, n).T
+        weighted = unit * lam[..., None]                                        # (T-2, N-1, d)
+        c_t_lam = np.zeros((T - 2, N, d))
+        c_t_lam[:, :-1] -= weighted
+        c_t_lam[:, 1:] += weighted
+        return self._solve_h(minus_f - c_t_lam)
+
+    def _step_sparse(self, minus_f, unit, rest):
+        N, T, d = self.shape
+        m, n = (T - 2) * (N - 1), (T - 2) * N * d
+        t, j = np.divmod(np.arange(m), N - 1)
+        first = (t * N + j) * d
+        columns = np.concatenate([first[:, None] + np.arange(d),
+                                  first[:, None] + d + np.arange(d)], axis=1)
+        rows = np.repeat(np.arange(m), 2 * d)
+        flat_unit = unit.reshape(m, d)
+        values = np.concatenate([-flat_unit, flat_unit], axis=1).ravel()
+        C = sp.csc_matrix((values, (rows, columns.ravel())), shape=(m, n))
+        kkt = sp.bmat([[self._hessian, C.T], [C, None]], format='csc')
+        rhs = np.concatenate([minus_f.ravel(), np.full(m, rest)])
+        return spla.spsolve(kkt, rhs)[:n].reshape(T - 2, N, d)
+
+    def refine(self, trajectory, guide, rest_length, tolerance=SEGMENT_TOLERANCE,
+               max_iterations=MAX_ITERATIONS):
+        """
+        Drive every segment of a SCOPE trajectory to ``rest_length``; return (trajectory, iters).
+
+        Parameters
+        ----------
+        trajectory : numpy.ndarray, shape (T, N, d)
+            SCOPE's plan: the first iterate, and its hard start and target.
+        guide : numpy.ndarray, shape (T, N, d)
+            The guide of SCOPE's objective.
+        rest_length : float
+            l_s (m).
+        tolerance : float
+            Stop when every segment is within this of ``rest_length`` (m).
+        max_iterations : int
+            Iterations at the most.
+
+        Returns
+        -------
+        tuple
+            ``(trajectory (T, N, d), iterations, converged)``.
+
+        """
+        start, target = trajectory[0], trajectory[-1]
+        q = self.form.linear_term(start, target, guide)
+        x = trajectory[1:-1].copy()
+        converged = False
+        iterations = 0
+        for iterations in range(max_iterations + 1):
+            seg = np.diff(x, axis=1)
+            norm = np.linalg.norm(seg, axis=-1)
+            if np.abs(norm - rest_length).max() <= tolerance:
+                converged = True
+                break
+            if iterations == max_iterations:
+                break
+            unit = seg / np.maximum(norm, 1e-12)[..., None]
+            x = self._step(q, unit, rest_length)
+        out = np.concatenate([start[None], x, target[None]])
+        return out, iterations, converged
+
+
+class InextensiblePlanner:
+    """
+    Plans with SCOPE, then refines to an inextensible trajectory (``method: scope_inextensible``).
+
+    Parameters
+    ----------
+    scope_planner : scope_ros.scope.ScopePlanner
+        The SCOPE planner (and its compiled problems) the refinement starts from.
+
+    """
+
+    def __init__(self, scope_planner):
+        self.scope = scope_planner
+        self._problems = {}
+
+    def plan(self, start, target, num_steps, guide, cable_length=None,
+             tolerance=SEGMENT_TOLERANCE, **solver_options):
+        """Plan T inextensible shapes from ``start`` (N, d) to ``target`` (N, d)."""
+        began = time.perf_counter()
+        first = self.scope.plan(start, target, num_steps, guide=guide,
+                                cable_length=cable_length, **solver_options)
+        if not first.success:
+            return first
+        N, d = first.trajectory.shape[1:]
+        key = (N, num_steps, d, self.scope.w_smooth, self.scope.w_guide)
+        problem = self._problems.get(key)
+        if problem is None:
+            problem = self._problems[key] = InextensibleProblem(*key)
+        rest = first.cable_length / (N - 1)
+        trajectory, iterations, converged = problem.refine(first.trajectory, guide, rest,
+                                                           tolerance)
+        worst = float(np.abs(shapes.segment_lengths(trajectory[1:-1]) - rest).max())
+        status = 'converged' if converged else (
+            f'not converged: a segment is {worst:.2e} m from l_s after {iterations} '
+            'iterations')
+        return PlanResult(trajectory=trajectory if converged else None, status=status,
+                          solve_time=time.perf_counter() - began,
+                          cable_length=first.cable_length,
+                          segment_length=first.segment_length, compiled=first.compiled,
+                          solve_path=f'{first.solve_path}+inextensible({iterations})')

@@ -1,0 +1,46 @@
+"""The inextensible refinement: every segment at its length, start and target hard."""
+
+import numpy as np
+import pytest
+from scope_ros import guides, inextensible, scope, shapes, tasks
+
+
+@pytest.mark.parametrize('name', tuple(tasks.TASKS))
+def test_the_refinement_makes_every_segment_its_length(name):
+    start, target = tasks.task(name)
+    guide = guides.angle(start, target, 20)
+    planner = inextensible.InextensiblePlanner(scope.ScopePlanner())
+    result = planner.plan(start, target, 20, guide)
+    faithful = scope.ScopePlanner().plan(start, target, 20, guide=guide)
+    assert result.success, result.status
+    rest = shapes.length(start) / 19
+    lengths = shapes.segment_lengths(result.trajectory[1:-1])
+    assert np.abs(lengths - rest).max() <= inextensible.SEGMENT_TOLERANCE
+    assert result.max_length_error <= 1e-3 < faithful.max_length_error
+    np.testing.assert_array_equal(result.trajectory[0], start)
+    np.testing.assert_array_equal(result.trajectory[-1], target)
+    # Still a smooth plan: the smoothness it pays for exact length is small.
+    assert result.smoothness <= 1.05 * faithful.smoothness
+    print(f'{name}: SCOPE {100 * faithful.max_length_error:.2f} cm -> '
+          f'{1e3 * result.max_length_error:.3f} mm, {result.solve_path}')
+
+
+def test_the_dense_schur_step_equals_the_sparse_kkt_step(monkeypatch):
+    start, target = tasks.task('U->QSW', 12)
+    guide = guides.linear(start, target, 9)
+    dense = inextensible.InextensiblePlanner(scope.ScopePlanner()).plan(
+        start, target, 9, guide)
+    monkeypatch.setattr(inextensible, 'DENSE_SCHUR_LIMIT', 0)
+    sparse = inextensible.InextensiblePlanner(scope.ScopePlanner()).plan(
+        start, target, 9, guide)
+    assert dense.success and sparse.success
+    np.testing.assert_allclose(dense.trajectory, sparse.trajectory, atol=1e-10)
+
+
+def test_a_refinement_that_cannot_converge_is_a_failure():
+    start, target = tasks.task('I->S')
+    problem = inextensible.InextensibleProblem(20, 20, 2, 1.0, 0.1)
+    first = scope.ScopePlanner().plan(start, target, 20)
+    _, iterations, converged = problem.refine(first.trajectory, guides.linear(start, target, 20),
+                                              shapes.length(start) / 19, max_iterations=2)
+    assert not converged and iterations == 2

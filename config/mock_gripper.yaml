@@ -9,5 +9,7 @@ mock_gripper:
     publish_rate: 20.0        # Hz of the simulation and of current_shape
     frame_id: world
     plane_z: 0.0              # m
-    cable_model: ideal        # ideal: the cable takes the planned shape
+    cable_model: ideal        # ideal (takes the planned shape) or elastic_rod
+    stretch_stiffness: 4849.1 # elastic rod: K_s * l_s (N), the baseline's
+    bend_stiffness: 0.0447    # elastic rod: K_b * l_s (N m^2), the baseline's
     workspace: [-10.0, 10.0, -10.0, 10.0]  # xmin, xmax, ymin, ymax (m) the grippers reach

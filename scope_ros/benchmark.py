@@ -24,7 +24,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 
-from scope_ros import energy, guides, shapes, tasks
+from scope_ros import energy, execution, guides, shapes, tasks
 from scope_ros.inextensible import InextensiblePlanner
 from scope_ros.scope import CLARABEL_SETTINGS, ScopePlanner, segment_length_bound
 
@@ -170,6 +170,7 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
 
 def _row(task, method, first, times, trajectory, target, cable_length, extra=()):
     mean, worst = shapes.shape_error(trajectory[-1], target)
+    executed = execution.execute(trajectory, target)
     paper = PAPER.get(task)
     paper_time = paper_error = ''
     if paper:
@@ -185,6 +186,10 @@ def _row(task, method, first, times, trajectory, target, cable_length, extra=())
         'final_error_mean_m': mean, 'final_error_max_m': worst,
         'smoothness': shapes.smoothness(trajectory),
         'paper_time_s': paper_time, 'paper_max_error_cm': paper_error,
+        'executed_vs_planned_mean_m': executed.planned_mean,
+        'executed_vs_planned_max_m': executed.planned_max,
+        'executed_final_mean_m': executed.final_mean,
+        'executed_final_max_m': executed.final_max,
     }
     row.update(dict(extra))
     return row
@@ -210,6 +215,17 @@ def markdown(rows, machine):
             f"| {100 * r['max_length_error_m']:.2f} "
             f"| {1e3 * r['final_error_mean_m']:.2f} / {1e3 * r['final_error_max_m']:.2f} "
             f"| {r['smoothness']:.4f} | {r['paper_time_s']} | {r['paper_max_error_cm']} |")
+    lines += [
+        '', "Executability: each plan's gripper poses executed open loop on the elastic rod "
+        "(cable_model: elastic_rod, the baseline's stiffnesses), node distances in mm:", '',
+        '| start -> target | method | executed vs planned: mean / max '
+        '| executed final vs target: mean / max |', '|---|---|---|---|']
+    for r in rows:
+        lines.append(
+            f"| {r['task']} | {r['method']} "
+            f"| {1e3 * r['executed_vs_planned_mean_m']:.1f} / "
+            f"{1e3 * r['executed_vs_planned_max_m']:.1f} "
+            f"| {1e3 * r['executed_final_mean_m']:.1f} / {1e3 * r['executed_final_max_m']:.1f} |")
     lines += [
         '', 'SCOPE speed, side by side in the same run (warm medians):', '',
         '| start -> target | guide | solve path | ours (ms) | compiled cvxpy (ms) '

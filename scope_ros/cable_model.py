@@ -69,5 +69,59 @@ class IdealCable(CableModel):
         return self.shape
 
 
-CABLE_MODELS = {'ideal': IdealCable}
+class ElasticRod(CableModel):
+    """
+    A quasi-static discrete elastic rod (planar): the cable settles where its energy is least.
+
+    Energy: ``0.5 K_s sum (|e_i| - l_s)^2 + 0.5 K_b sum (turning angle)^2`` (the energy-based
+    baseline's model, :class:`scope_ros.energy.RodModel`; its stiffnesses are the defaults).
+    Each gripper clamps its end segment: node 0 at the left gripper's position and node 1 one
+    rest length along its yaw; node N-1 at the right gripper's position and node N-2 one rest
+    length behind it along its yaw. Every update minimises the energy over the free nodes
+    (L-BFGS-B, analytic gradient) warm-started from the previous shape, so the cable's history
+    matters as it does for a real one.
+
+    Parameters
+    ----------
+    shape : array_like, shape (N, 2)
+        The initial shape; its length / (N - 1) is the rest length l_s.
+    stretch_stiffness : float
+        K_s * l_s (N); the baseline's 4.8491e3 by default.
+    bend_stiffness : float
+        K_b * l_s (N m^2); the baseline's 0.0447 by default.
+
+    """
+
+    def __init__(self, shape, stretch_stiffness=None, bend_stiffness=None):
+        from scope_ros import energy
+        super().__init__(shape)
+        if self._shape.shape[1] != 2 or len(self._shape) < 5:
+            raise ValueError('the elastic rod is planar with at least 5 nodes; got a shape of '
+                             f'{self._shape.shape}')
+        self.rest_length = float(np.linalg.norm(np.diff(self._shape, axis=0), axis=1).sum()
+                                 / (len(self._shape) - 1))
+        self.rod = energy.RodModel.published(
+            self.rest_length,
+            energy.STRETCH_STIFFNESS if stretch_stiffness is None else stretch_stiffness,
+            energy.BEND_STIFFNESS if bend_stiffness is None else bend_stiffness)
+        self._relax = energy.relax
+
+    def clamp(self, left, right):
+        """Return the four clamped nodes (0, 1, N-2, N-1), shape (4, 2), for two gripper poses."""
+        l_s = self.rest_length
+        along_left = np.array([np.cos(left.yaw), np.sin(left.yaw)])
+        along_right = np.array([np.cos(right.yaw), np.sin(right.yaw)])
+        p0 = np.asarray(left.position, dtype=float)[:2]
+        p_last = np.asarray(right.position, dtype=float)[:2]
+        return np.array([p0, p0 + l_s * along_left, p_last - l_s * along_right, p_last])
+
+    def update(self, left, right, planned_shape=None):
+        """Clamp the ends to the grippers and settle the rest (the plan is not used)."""
+        shape = self._shape.copy()
+        shape[[0, 1, -2, -1]] = self.clamp(left, right)
+        self._shape = self._relax(shape, self.rod, np.arange(2, len(shape) - 2))
+        return self.shape
+
+
+CABLE_MODELS = {'ideal': IdealCable, 'elastic_rod': ElasticRod}
 """Cable models by their ``cable_model`` parameter name."""

@@ -293,7 +293,7 @@ def plan(start, target, rest_length=None, model=None, max_iterations=MAX_ITERATI
             if met:
                 break
             state = _control_step(state, profile, model, weights, controlled, step_bound)
-            state = _relax(state, model, free)
+            state = relax(state, model, free)
             visited.append(state.copy())
             iterations += 1
             met = shapes.shape_error(state, profile)[0] < tolerance
@@ -323,8 +323,24 @@ def _control_step(state, profile, model, weights, controlled, step_bound):
     return shape
 
 
-def _relax(state, model, free):
-    """Let the interior nodes settle: min energy with the controlled nodes fixed."""
+def relax(state, model, free):
+    """
+    Let the ``free`` nodes settle: minimise the rod's energy with the others fixed.
+
+    Parameters
+    ----------
+    state : numpy.ndarray, shape (N, 2)
+        The shape to start from (the warm start).
+    model : RodModel
+        The rod.
+    free : numpy.ndarray of int
+        The nodes that move.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 2)
+
+    """
     def objective(x):
         shape = state.copy()
         shape[free] = x.reshape(-1, 2)

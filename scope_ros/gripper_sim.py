@@ -26,8 +26,11 @@ def shape_at(trajectory, progress):
 class _Target:
     """A gripper's current waypoint: where it moves from and to, and the steps they are at."""
 
-    def __init__(self, origin, position, yaw, step, origin_progress):
+    def __init__(self, origin, origin_yaw, position, yaw, step, origin_progress):
         self.origin = np.array(origin, dtype=float)
+        # The turn to make, the short way round, so the yaw can follow the motion.
+        self.origin_yaw = float(origin_yaw)
+        self.turn = float(np.angle(np.exp(1j * (yaw - origin_yaw))))
         self.position = np.array(position, dtype=float)
         self.yaw = float(yaw)
         self.step = step
@@ -49,6 +52,8 @@ class MockGripper:
         A name in :data:`scope_ros.cable_model.CABLE_MODELS`.
     workspace : array_like, shape (d, 2), optional
         Lower and upper bound of each coordinate the grippers can reach (m); unbounded if None.
+    **model_options
+        Passed to the cable model (e.g. the elastic rod's stiffnesses).
 
     Attributes
     ----------
@@ -57,14 +62,14 @@ class MockGripper:
 
     """
 
-    def __init__(self, shape, max_speed, cable_model='ideal', workspace=None):
+    def __init__(self, shape, max_speed, cable_model='ideal', workspace=None, **model_options):
         if cable_model not in CABLE_MODELS:
             raise ValueError(f'unknown cable_model {cable_model!r}; known: '
                              f'{", ".join(CABLE_MODELS)}')
         if max_speed <= 0.0:
             raise ValueError(f'max_speed must be positive, got {max_speed}')
         shape = np.array(shape, dtype=float)
-        self.model = CABLE_MODELS[cable_model](shape)
+        self.model = CABLE_MODELS[cable_model](shape, **model_options)
         self.max_speed = float(max_speed)
         seg = np.diff(shape, axis=0)
         self.poses = {
@@ -138,8 +143,8 @@ class MockGripper:
                 self.warnings.append(
                     f'{side} waypoint {step} needs {speed:.3f} m/s, beyond max_speed '
                     f'{self.max_speed:.3f} m/s: the gripper follows at max_speed')
-        self._targets[side] = _Target(self.poses[side].position, position, yaw, step,
-                                      self.progress)
+        self._targets[side] = _Target(self.poses[side].position, self.poses[side].yaw, position,
+                                      yaw, step, self.progress)
 
     def advance(self, dt):
         """Move the grippers for ``dt`` seconds and update the cable; return its shape (N, d)."""
@@ -161,8 +166,7 @@ class MockGripper:
                 pose.position = pose.position + offset * (reach / remaining)
                 remaining -= reach
             done = 1.0 if target.distance <= 1e-12 else 1.0 - remaining / target.distance
-            if done >= 1.0:
-                pose.yaw = target.yaw
+            pose.yaw = target.yaw if done >= 1.0 else target.origin_yaw + done * target.turn
             side_progress.append(
                 target.origin_progress + (target.step - target.origin_progress) * done)
         planned = None

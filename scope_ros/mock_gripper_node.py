@@ -35,8 +35,13 @@ PARAMETERS = (
     Spec('publish_rate', 20.0, 'rate (Hz) of the simulation and of current_shape', 0.1, 1000.0),
     Spec('frame_id', 'world', 'frame of the published current_shape'),
     Spec('plane_z', 0.0, 'z (m) of the plane the cable lies in', -100.0, 100.0),
-    Spec('cable_model', 'ideal', 'how the cable follows the grippers',
+    Spec('cable_model', 'ideal', "ideal (the cable takes the planned shape at the grippers' "
+         'progress) or elastic_rod (a quasi-static discrete elastic rod clamped by the grippers)',
          choices=tuple(CABLE_MODELS)),
+    Spec('stretch_stiffness', 4.8491e3, "elastic rod: K_s * l_s (N), the baseline's by default",
+         1e-3, 1e9),
+    Spec('bend_stiffness', 0.0447, "elastic rod: K_b * l_s (N m^2), the baseline's by default",
+         1e-9, 1e6),
     Spec('workspace', [-10.0, 10.0, -10.0, 10.0], 'reachable box of the grippers: xmin, xmax, '
          'ymin, ymax (m); waypoints outside are clamped, with a warning'),
 )
@@ -61,7 +66,10 @@ class MockGripperNode(Node):
         if workspace.shape != (2, 2) or np.any(workspace[:, 0] >= workspace[:, 1]):
             raise ValueError(f'workspace must be xmin, xmax, ymin, ymax with min < max, got '
                              f'{values["workspace"]}')
-        self.sim = MockGripper(shape, values['max_speed'], values['cable_model'], workspace)
+        rod = {'stretch_stiffness': values['stretch_stiffness'],
+               'bend_stiffness': values['bend_stiffness']}
+        self.sim = MockGripper(shape, values['max_speed'], values['cable_model'], workspace,
+                               **(rod if values['cable_model'] == 'elastic_rod' else {}))
         self.shape_pub = self.create_publisher(Path, 'current_shape', RELIABLE)
         self.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', self._on_plan,
                                  LATCHED)

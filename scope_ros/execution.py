@@ -1,0 +1,85 @@
+"""
+Executability: the planned gripper poses executed open loop on the elastic rod (no ROS).
+
+A plan is executable when a physical cable driven by its two gripper trajectories takes the
+planned shapes. Between two planned steps the grippers move linearly (position and yaw), in
+``substeps`` quasi-static increments, as the mock gripper moves them.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from scope_ros import messages, shapes
+from scope_ros.cable_model import ElasticRod, GripperPose
+
+
+@dataclasses.dataclass
+class Execution:
+    """
+    A plan executed open loop on the rod.
+
+    Attributes
+    ----------
+    executed : numpy.ndarray, shape (T, N, 2)
+        The rod's shape at every planned step.
+    planned_mean, planned_max : float
+        Mean and max node distance (m) between planned and executed shapes over the motion.
+    final_mean, final_max : float
+        Mean and max node distance (m) from the final executed shape to the target.
+
+    """
+
+    executed: np.ndarray
+    planned_mean: float
+    planned_max: float
+    final_mean: float
+    final_max: float
+
+
+def gripper_path(trajectory, substeps):
+    """Yield (left, right) GripperPoses from step 0 to T-1, ``substeps`` per planned step."""
+    positions, yaws = messages.gripper_poses(trajectory)
+    for t in range(1, len(trajectory)):
+        turn = np.angle(np.exp(1j * (yaws[t] - yaws[t - 1])))
+        for s in np.linspace(0.0, 1.0, substeps + 1)[1:]:
+            position = (1.0 - s) * positions[t - 1] + s * positions[t]
+            yaw = yaws[t - 1] + s * turn
+            yield t, (GripperPose(position[0], yaw[0]), GripperPose(position[1], yaw[1]))
+
+
+def execute(trajectory, target=None, substeps=5, **rod_options):
+    """
+    Execute a plan's gripper poses open loop on an elastic rod starting in the plan's start.
+
+    Parameters
+    ----------
+    trajectory : numpy.ndarray, shape (T, N, 2)
+        The plan.
+    target : numpy.ndarray, shape (N, 2), optional
+        The shape wanted at the end; the plan's last shape by default.
+    substeps : int
+        Quasi-static increments per planned step.
+    **rod_options
+        Passed to :class:`scope_ros.cable_model.ElasticRod` (stiffnesses).
+
+    Returns
+    -------
+    Execution
+
+    """
+    trajectory = np.asarray(trajectory, dtype=float)
+    target = trajectory[-1] if target is None else np.asarray(target, dtype=float)
+    rod = ElasticRod(trajectory[0], **rod_options)
+    executed = [rod.shape]
+    for t, (left, right) in gripper_path(trajectory, substeps):
+        shape = rod.update(left, right)
+        if len(executed) <= t:
+            executed.append(shape)
+        else:
+            executed[t] = shape
+    executed = np.array(executed)
+    distance = np.linalg.norm(executed - trajectory, axis=-1)
+    final_mean, final_max = shapes.shape_error(executed[-1], target)
+    return Execution(executed, float(distance.mean()), float(distance.max()), final_mean,
+                     final_max)

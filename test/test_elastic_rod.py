@@ -1,0 +1,67 @@
+"""The elastic rod cable model and open-loop executability (no ROS)."""
+
+import numpy as np
+import pytest
+from scope_ros import energy, execution, scope, shapes, tasks
+from scope_ros.cable_model import ElasticRod, GripperPose
+from scope_ros.gripper_sim import MockGripper, SIDES
+
+
+def straight(num_points=10, length=0.7):
+    return np.column_stack([np.linspace(0.0, length, num_points), np.zeros(num_points)])
+
+
+def test_the_rod_is_clamped_by_the_grippers_and_settles_at_equilibrium():
+    rod = ElasticRod(straight())
+    left, right = GripperPose(np.array([0.05, 0.0]), 0.6), GripperPose(np.array([0.55, 0.0]),
+                                                                       -0.6)
+    shape = rod.update(left, right)
+    np.testing.assert_allclose(shape[[0, 1, -2, -1]], rod.clamp(left, right))
+    np.testing.assert_allclose(shapes.segment_lengths(shape[:2]), rod.rest_length)
+    grad = rod.rod.energy(shape)[1][2:-2]
+    assert np.abs(grad).max() < 1e-3 * np.abs(rod.rod.energy(straight() * 0.9)[1]).max()
+    # Pushing the ends together bows the rod (it does not compress): it stays near its length.
+    assert shape[:, 1].max() > 0.05
+    assert abs(shapes.length(shape) - 0.7) < 1e-3
+    with pytest.raises(ValueError, match='planar with at least 5 nodes'):
+        ElasticRod(straight(4))
+
+
+def test_the_rods_history_matters():
+    # Bow the rod up, or down, then bring the grippers to the same straight-ahead poses.
+    finals = []
+    for sign in (1.0, -1.0):
+        rod = ElasticRod(straight())
+        rod.update(GripperPose(np.array([0.1, 0.0]), sign * 0.8),
+                   GripperPose(np.array([0.6, 0.0]), -sign * 0.8))
+        finals.append(rod.update(GripperPose(np.array([0.1, 0.0]), 0.0),
+                                 GripperPose(np.array([0.6, 0.0]), 0.0)))
+    # Same final poses, mirror-image shapes: where the rod ends depends on how it got there.
+    assert abs(finals[0][4, 1]) > 0.02 and finals[0][4, 1] * finals[1][4, 1] < 0
+    np.testing.assert_allclose(finals[0] * [1, -1], finals[1], atol=1e-4)
+
+
+def test_the_mock_gripper_drives_the_rod_with_its_yaw():
+    start = straight()
+    sim = MockGripper(start, 1.0, 'elastic_rod')
+    trajectory = np.stack([start, start * [0.8, 1.0] + [0.07, 0.0]])
+    sim.set_plan(trajectory, 0, [0.0, 0.1])
+    for side, node, yaw in ((SIDES[0], 0, 0.5), (SIDES[1], -1, -0.5)):
+        sim.add_waypoint(side, trajectory[1, node], yaw, 100_000_000)
+    for _ in range(20):
+        shape = sim.advance(0.05)
+    assert sim.poses[SIDES[0]].yaw == pytest.approx(0.5)
+    np.testing.assert_allclose(shape[0], trajectory[1, 0], atol=1e-12)
+    assert shape[:, 1].max() > 0.03          # a pressed rod bows; the ideal cable would not
+
+
+def test_executability_tells_a_rods_own_plan_from_scopes():
+    start, target = tasks.task('QSW->HSW', 10)
+    rod_plan = energy.plan(start, target).trajectory(8)
+    scope_plan = scope.ScopePlanner().plan(start, target, 8).trajectory
+    own = execution.execute(rod_plan, target)
+    other = execution.execute(scope_plan, target)
+    print(f'executed vs planned, mean: baseline {1e3 * own.planned_mean:.2f} mm, '
+          f'SCOPE {1e3 * other.planned_mean:.2f} mm')
+    assert own.planned_mean < 2e-3 and other.planned_mean > 5 * own.planned_mean
+    assert own.executed.shape == rod_plan.shape

@@ -168,6 +168,41 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
     return rows, plans
 
 
+def closed_loop_rows(name, num_points, num_steps):
+    """Run SCOPE open and closed loop on the elastic rod for one task; return two rows."""
+    start, target = tasks.task(name, num_points)
+    planner = ScopePlanner()
+
+    def plan(a, b, steps):
+        result = planner.plan(a, b, steps, guide=guides.linear(a, b, steps))
+        if not result.success:
+            raise RuntimeError(f'{name}: a replan failed: {result.status}')
+        return result.trajectory
+
+    progress(f'{name}: SCOPE on the elastic rod, open and closed loop')
+    opened = execution.execute(plan(start, target, num_steps), target)
+    closed = execution.closed_loop(plan, start, target, num_steps)
+    return [{'task': name, 'loop': 'open', 'final_mean_m': opened.final_mean,
+             'final_max_m': opened.final_max, 'replans': 0,
+             'latency_median_s': float('nan'), 'latency_max_s': float('nan')},
+            {'task': name, 'loop': 'closed', 'final_mean_m': closed.final_mean,
+             'final_max_m': closed.final_max, 'replans': len(closed.latencies),
+             'latency_median_s': float(np.median(closed.latencies)),
+             'latency_max_s': float(np.max(closed.latencies))}]
+
+
+def closed_loop_markdown(rows):
+    """Return the open/closed-loop results as Markdown."""
+    lines = ['| start -> target | loop | final error mean / max (mm) | replans '
+             '| replan latency median / max (ms) |', '|---|---|---|---|---|']
+    for r in rows:
+        latency = ('-' if r['loop'] == 'open' else
+                   f"{1e3 * r['latency_median_s']:.2f} / {1e3 * r['latency_max_s']:.2f}")
+        lines.append(f"| {r['task']} | {r['loop']} | {1e3 * r['final_mean_m']:.2f} / "
+                     f"{1e3 * r['final_max_m']:.2f} | {r['replans']} | {latency} |")
+    return '\n'.join(lines) + '\n'
+
+
 def _row(task, method, first, times, trajectory, target, cable_length, extra=()):
     mean, worst = shapes.shape_error(trajectory[-1], target)
     executed = execution.execute(trajectory, target)
@@ -416,7 +451,13 @@ def main(argv=None):
         task_figure(os.path.join(args.output_dir, f'{name.replace("->", "_to_")}.png'),
                     name, plans)
     write_csv(os.path.join(args.output_dir, 'results.csv'), rows)
+    loops = [row for name in args.tasks
+             for row in closed_loop_rows(name, args.num_points, args.num_steps)]
+    write_csv(os.path.join(args.output_dir, 'closed_loop.csv'), loops)
     text = markdown(rows, machine)
+    text += ('\nSCOPE (linear guide) on the elastic rod, open loop and closed loop (replanning '
+             "from the rod's shape after every step over the remaining steps):\n\n")
+    text += closed_loop_markdown(loops)
     if args.scaling:
         text += '\nScaling (QSW -> HSW, angle guide; each point in a fresh process):\n\n'
         text += scaling_markdown(run_scaling(args.output_dir))

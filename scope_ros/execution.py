@@ -83,3 +83,69 @@ def execute(trajectory, target=None, substeps=5, **rod_options):
     final_mean, final_max = shapes.shape_error(executed[-1], target)
     return Execution(executed, float(distance.mean()), float(distance.max()), final_mean,
                      final_max)
+
+
+@dataclasses.dataclass
+class ClosedLoop:
+    """
+    A plan executed on the rod while replanning every step from the rod's measured shape.
+
+    Attributes
+    ----------
+    executed : numpy.ndarray, shape (T, N, 2)
+        The rod's shape at every step.
+    final_mean, final_max : float
+        Mean and max node distance (m) from the final shape to the target.
+    latencies : numpy.ndarray
+        Seconds each replan took.
+
+    """
+
+    executed: np.ndarray
+    final_mean: float
+    final_max: float
+    latencies: np.ndarray
+
+
+def closed_loop(plan, start, target, num_steps, substeps=5, **rod_options):
+    """
+    Execute on an elastic rod, replanning from its shape after every step.
+
+    Parameters
+    ----------
+    plan : callable
+        ``plan(start (N, 2), target (N, 2), num_steps) -> trajectory (num_steps, N, 2)``.
+    start : numpy.ndarray, shape (N, 2)
+        The rod's initial shape.
+    target : numpy.ndarray, shape (N, 2)
+        The shape wanted.
+    num_steps : int
+        T of the first plan; each replan covers the steps that remain.
+    substeps : int
+        Quasi-static increments per step.
+    **rod_options
+        Passed to :class:`scope_ros.cable_model.ElasticRod`.
+
+    Returns
+    -------
+    ClosedLoop
+
+    """
+    import time
+    rod = ElasticRod(start, **rod_options)
+    trajectory = plan(rod.shape, target, num_steps)
+    executed, latencies, k = [rod.shape], [], 0
+    for step in range(1, num_steps):
+        for _, (left, right) in gripper_path(trajectory[k:k + 2], substeps):
+            rod.update(left, right)
+        executed.append(rod.shape)
+        remaining = num_steps - 1 - step
+        if remaining >= 2:
+            began = time.perf_counter()
+            trajectory = plan(rod.shape, target, remaining + 1)
+            latencies.append(time.perf_counter() - began)
+            k = 0
+        else:
+            k += 1
+    final_mean, final_max = shapes.shape_error(executed[-1], target)
+    return ClosedLoop(np.array(executed), final_mean, final_max, np.array(latencies))

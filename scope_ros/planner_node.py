@@ -10,10 +10,12 @@ request, planned or refused and why, goes to ``/diagnostics`` and the log.
 
 import sys
 import threading
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+import numpy as np
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, qos_profile_sensor_data, QoSProfile
@@ -50,6 +52,9 @@ PARAMETERS = (
          'is a failure', 0.0, 3600.0),
     Spec('planar_tolerance', 0.001, 'largest distance (m) of any input point from the '
          "cable's plane (the current shape's z)", 0.0, 10.0),
+    Spec('replan_rate', 0.0, 'closed loop: while a plan streams, replan from the latest '
+         'current_shape to its target over the remaining steps this often (Hz); 0 = off',
+         0.0, 100.0),
 )
 
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -87,6 +92,11 @@ class PlannerNode(Node):
         self._closing = False
         self._stream = None
         self._stream_timer = None
+        self._replan_timer = None
+        self._active = None                  # the job whose plan is streaming
+        self._generation = 0                 # counts plans of requests: replans keep it
+        self.replans = 0
+        self.replan_latency = None
         self._plan_group = MutuallyExclusiveCallbackGroup()
 
         self.trajectory_pub = self.create_publisher(
@@ -147,7 +157,7 @@ class PlannerNode(Node):
         with self._lock:
             superseded, self._pending = self._pending, job
             self._lock.notify_all()
-        if superseded is not None:
+        if superseded is not None and not superseded.get('replan'):
             self._report_superseded(superseded)
 
     def _job(self, request_id, target_msg, current):
@@ -183,7 +193,7 @@ class PlannerNode(Node):
                 newer = self._pending is not None
                 if not newer:
                     self._solved = (job, result)
-            if newer:
+            if newer and not job.get('replan'):
                 # Computed for a target that a newer one replaced while it was solving.
                 self._report_superseded(job)
             else:
@@ -212,6 +222,9 @@ class PlannerNode(Node):
         if solved is None:
             return
         job, result = solved
+        if job.get('replan'):
+            self._on_replanned(job, result)
+            return
         values = [('solve_time_s', f'{result.solve_time:.6f}'), ('status', result.status),
                   ('method', job['method']), ('solve_path', result.solve_path),
                   ('compiled', result.compiled)]
@@ -223,6 +236,8 @@ class PlannerNode(Node):
         with self._lock:
             self.plan = result
             self.plans += 1
+            self._generation += 1
+            job['generation'] = self._generation
         self._publish(result, job)
         self._report(job['id'], DiagnosticStatus.OK, 'planned', values + [
             ('max_length_error_m', f'{result.max_length_error:.6f}'),
@@ -231,31 +246,92 @@ class PlannerNode(Node):
             ('num_points', result.trajectory.shape[1]),
             ('num_steps', result.trajectory.shape[0])])
 
-    def _publish(self, result, job):
-        step, frame_id = job['step_duration'], job['frame_id']
-        stamp_ns = self.get_clock().now().nanoseconds
-        header = Header(frame_id=frame_id, stamp=messages.time_from_nanoseconds(stamp_ns))
+    def _on_replanned(self, job, result):
+        stream = self._stream
+        if job['generation'] != self._generation or stream is None:
+            return                          # a newer plan, or the stream ended: too late
+        if not result.success:
+            self.get_logger().warning(f'replan failed, the stream goes on: {result.status}',
+                                      throttle_duration_sec=1.0)
+            return
+        with self._lock:
+            self.plan = result
+            self.replans += 1
+            self.replan_latency = time.perf_counter() - job['began']
+        # The stream goes on on its own schedule: the replan's step 0 is where the grippers
+        # are now, and its step 1 is due when the old plan's next waypoint was.
+        stamp_ns = stream['stamp_ns'] + (stream['next'] - 1) * stream['step_ns']
+        positions, yaws = self._publish_plan(result, job, stamp_ns)
+        stream.update(positions=positions, yaws=yaws, stamp_ns=stamp_ns, next=1, fresh=True)
+        self._active = job
+
+    def _replan(self):
+        """Queue a replan of the streaming plan from the latest current shape (closed loop)."""
+        stream, active = self._stream, self._active
+        if stream is None or active is None or stream.get('fresh'):
+            return                          # nothing streaming, or replanned this step
+        remaining = len(stream['positions']) - stream['next']
+        if remaining < 2:
+            return                          # one step to go: nothing to gain
+        with self._lock:
+            current = self.current
+            if self._pending is not None or self._solved is not None:
+                return                      # the solver is busy with something newer
+        prepared = active['request']
+        target = np.column_stack([prepared.target, np.full(len(prepared.target),
+                                                           prepared.plane_z)])
+        try:
+            request_ = request.prepare(
+                messages.path_to_points(current), target, len(prepared.target),
+                self.param('length_tolerance'), self.param('planar_tolerance'),
+                current.header.frame_id, active['frame_id'])
+        except ValueError as error:
+            self.get_logger().warning(f'no replan: {error}', throttle_duration_sec=1.0)
+            return
+        job = dict(active, request=request_, num_steps=remaining + 1, replan=True,
+                   began=time.perf_counter())
+        with self._lock:
+            if self._pending is None:
+                self._pending = job
+                self._lock.notify_all()
+
+    def _publish_plan(self, result, job, stamp_ns):
+        """Publish the plan's messages stamped ``stamp_ns``; return the grippers' poses."""
+        step = job['step_duration']
+        header = Header(frame_id=job['frame_id'],
+                        stamp=messages.time_from_nanoseconds(stamp_ns))
         z = job['request'].plane_z
         trajectory = result.trajectory
         self.trajectory_pub.publish(messages.trajectory_to_msg(trajectory, header, step, z))
         self.gripper_pub.publish(
             messages.gripper_trajectory_to_msg(trajectory, header, step, z))
         self.markers_pub.publish(messages.shapes_to_markers(trajectory, header, z))
-        positions, yaws = messages.gripper_poses(trajectory)
-        self._stream = {'positions': positions, 'yaws': yaws, 'frame_id': frame_id,
+        return messages.gripper_poses(trajectory)
+
+    def _publish(self, result, job):
+        step = job['step_duration']
+        stamp_ns = self.get_clock().now().nanoseconds
+        positions, yaws = self._publish_plan(result, job, stamp_ns)
+        self._stream = {'positions': positions, 'yaws': yaws, 'frame_id': job['frame_id'],
                         'stamp_ns': stamp_ns, 'step_ns': int(round(step * 1e9)),
-                        'plane_z': z, 'next': 0}
+                        'plane_z': job['request'].plane_z, 'next': 0}
+        self._active = job
         self._send_waypoint()
         if self._stream is not None:
             self._stream_timer = self.create_timer(step, self._send_waypoint,
                                                    callback_group=self._plan_group)
+            rate = self.param('replan_rate')
+            if rate > 0.0:
+                self._replan_timer = self.create_timer(1.0 / rate, self._replan,
+                                                       callback_group=self._plan_group)
 
     def _stop_stream(self):
         # A new plan replaces the stream of the old one: no stale waypoint after the switch.
-        if self._stream_timer is not None:
-            self._stream_timer.cancel()
-            self.destroy_timer(self._stream_timer)
-        self._stream_timer = None
+        for timer in (self._stream_timer, self._replan_timer):
+            if timer is not None:
+                timer.cancel()
+                self.destroy_timer(timer)
+        self._stream_timer = self._replan_timer = None
         self._stream = None
 
     def _send_waypoint(self):
@@ -271,6 +347,7 @@ class PlannerNode(Node):
             self.waypoint_pubs[side].publish(messages.waypoint_msg(
                 stream['positions'][k, j], stream['yaws'][k, j], header, stream['plane_z']))
         stream['next'] = k + 1
+        stream['fresh'] = False
         if stream['next'] >= len(stream['positions']):
             self._stop_stream()
 
@@ -302,6 +379,9 @@ class PlannerNode(Node):
         with self._lock:
             current, stamp = self.current, self._current_stamp
             values = [('requests', self.requests), ('plans', self.plans),
+                      ('replans', self.replans),
+                      ('last_replan_latency_s', 'none' if self.replan_latency is None
+                       else f'{self.replan_latency:.6f}'),
                       ('solving', self._pending is not None or self._solved is not None),
                       ('streaming', self._stream is not None)]
         if current is None:

@@ -227,10 +227,26 @@ class ScopeProblem:
         self.w_smooth, self.w_guide = float(w_smooth), float(w_guide)
         self._guided, self._unguided = _node_solvers(self.num_steps, self.w_smooth,
                                                      self.w_guide)
-        self._build_full()
-        self._build_end_pairs()
-        self._conic = None          # assembled on first use: ConicProblem
+        # The cvxpy models and the Clarabel problem are built on first use: most plans end
+        # at the closed form, and closed-loop replanning asks for many sizes.
+        self._problem = None
+        self._end_problem = None
+        self._conic = None
         self._compiled = set()
+
+    @property
+    def problem(self):
+        """Return the full SCOPE problem as a compiled (DPP) cvxpy model, built on first use."""
+        if self._problem is None:
+            self._build_full()
+        return self._problem
+
+    @property
+    def end_problem(self):
+        """Return the end-cones relaxation's conic part as a cvxpy model, built on first use."""
+        if self._end_problem is None:
+            self._build_end_pairs()
+        return self._end_problem
 
     def _build_full(self):
         N, T, d = self.num_points, self.num_steps, self.dimension
@@ -246,8 +262,8 @@ class ScopeProblem:
         guide = cp.sum_squares(guided @ self.interior - self.guide)
         objective = cp.Minimize(self.w_smooth * smooth + self.w_guide * guide)
         cones = [cp.norm(along_cable @ self.interior, 2, axis=1) <= self.segment_length]
-        self.problem = cp.Problem(objective, cones)
-        if not self.problem.is_dpp():
+        self._problem = cp.Problem(objective, cones)
+        if not self._problem.is_dpp():
             raise AssertionError('the SCOPE problem must be DPP to be compiled once')
 
     def _build_end_pairs(self):
@@ -270,7 +286,7 @@ class ScopeProblem:
             cones.append(cp.norm(nbr - end, 2, axis=1) <= self._pair_l0)
             self._pair_data.append((ends, nbr_guide))
             self._pair_vars.append((end, nbr))
-        self.end_problem = cp.Problem(
+        self._end_problem = cp.Problem(
             cp.Minimize(self.w_smooth * smooth + self.w_guide * guide), cones)
 
     @property
@@ -418,13 +434,14 @@ class ScopeProblem:
         """Solve the relaxation with the end cones only, on top of the closed-form interior."""
         N, T = self.num_points, self.num_steps
         trajectory = trajectory.copy()
+        problem = self.end_problem
         self._pair_l0.value = float(segment_length)
         for (ends, nbr_guide), (end_node, nbr_node) in zip(self._pair_data, ((0, 1),
                                                                              (N - 1, N - 2))):
             ends.value = np.stack([start[end_node], target[end_node], start[nbr_node],
                                    target[nbr_node]])
             nbr_guide.value = guide[1:T - 1, nbr_node]
-        status = self._solve_cvxpy(self.end_problem, 'end_cones', solver_options)
+        status = self._solve_cvxpy(problem, 'end_cones', solver_options)
         if status == cp.OPTIMAL:
             for (end, nbr), (end_node, nbr_node) in zip(self._pair_vars, ((0, 1),
                                                                           (N - 1, N - 2))):
@@ -434,11 +451,12 @@ class ScopeProblem:
 
     def _full(self, start, target, guide, segment_length, solver_options):
         N, T, d = self.num_points, self.num_steps, self.dimension
+        problem = self.problem
         self.start.value = start
         self.target.value = target
         self.guide.value = guide[1:T - 1, 1:N - 1].reshape(-1, d)
         self.segment_length.value = float(segment_length)
-        status = self._solve_cvxpy(self.problem, 'full', solver_options)
+        status = self._solve_cvxpy(problem, 'full', solver_options)
         trajectory = None
         if status == cp.OPTIMAL:
             trajectory = np.concatenate(
@@ -590,7 +608,7 @@ class ScopePlanner:
 
     """
 
-    def __init__(self, w_smooth=1.0, w_guide=0.1, cache_size=4):
+    def __init__(self, w_smooth=1.0, w_guide=0.1, cache_size=64):
         self.w_smooth = float(w_smooth)
         self.w_guide = float(w_guide)
         self.cache_size = int(cache_size)

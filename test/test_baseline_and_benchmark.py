@@ -121,6 +121,12 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
             assert float(r['diff_vs_plain_m']) < 1e-5 and float(r['final_error_max_m']) < 1e-9
             assert r['paper_time_s'] == str(benchmark.PAPER[r['task']][0])
     assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()
+    with open(tmp_path / 'closed_loop.csv', encoding='utf-8') as stream:
+        loops = list(csv.DictReader(stream))
+    assert [(r['task'], r['loop']) for r in loops] == [
+        (task, loop) for task in ('QSW->HSW', 'U->QSW') for loop in ('open', 'closed')]
+    assert all(int(r['replans']) == 3 for r in loops if r['loop'] == 'closed')
+    assert all(float(r['executed_vs_planned_mean_m']) >= 0 for r in rows)
     assert (tmp_path / 'QSW_to_HSW.png').stat().st_size > 10_000
     assert '| QSW->HSW | SCOPE (linear guide) |' in capsys.readouterr().out
 

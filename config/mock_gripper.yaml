@@ -5,6 +5,7 @@ mock_gripper:
     initial_placement: start  # start (mirrored in y), target (+0.1 m in x) or none
     initial_points: [0.0]     # flat x0, y0, x1, y1, ... (m); [0.0] = use initial_shape
     num_points: 20            # nodes of the benchmark shape
+    dimension: 2              # 2: planar cable at plane_z; 3: a cable in space
     max_speed: 0.2            # m/s, per gripper
     publish_rate: 20.0        # Hz of the simulation and of current_shape
     frame_id: world

@@ -203,9 +203,42 @@ def closed_loop_markdown(rows):
     return '\n'.join(lines) + '\n'
 
 
+def run_task_3d(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
+    """Measure SCOPE and its inextensible refinement on a 3D task (the baseline is planar)."""
+    start, target = tasks.task_3d(name, num_points)
+    cable_length = float(shapes.length(start))
+    l0 = segment_length_bound(start, target, cable_length)
+    rows = []
+    for guide_name in ('linear', 'angle'):
+        guide = guides.GUIDES[guide_name](start, target, num_steps)
+        progress(f'{name} (3D): SCOPE and SCOPE inextensible, {guide_name} guide')
+        planner = ScopePlanner(w_smooth, w_guide)
+        first, times, result = timed(
+            lambda: planner.plan(start, target, num_steps, guide=guide), repeats)
+        _, p_times, plain = timed(lambda: plain_scope(
+            start, target, guide, num_steps, w_smooth, w_guide, l0), max(repeats // 5, 1))
+        refiner = InextensiblePlanner(ScopePlanner(w_smooth, w_guide))
+        i_first, i_times, refined = timed(
+            lambda: refiner.plan(start, target, num_steps, guide), repeats)
+        if not (result.success and refined.success and plain is not None):
+            raise RuntimeError(f'{name}: a 3D plan failed ({result.status}, {refined.status})')
+        rows.append(_row(name, f'SCOPE ({guide_name} guide)', first, times, result.trajectory,
+                         target, cable_length, extra={
+                             'solve_path': result.solve_path,
+                             'plain_median_s': float(np.median(p_times)),
+                             'speedup_vs_plain': float(np.median(p_times) / np.median(times)),
+                             'diff_vs_plain_m': float(np.abs(result.trajectory - plain).max())}))
+        rows.append(_row(name, f'SCOPE inextensible ({guide_name} guide)', i_first, i_times,
+                         refined.trajectory, target, cable_length,
+                         extra={'solve_path': refined.solve_path}))
+    return rows
+
+
 def _row(task, method, first, times, trajectory, target, cable_length, extra=()):
     mean, worst = shapes.shape_error(trajectory[-1], target)
-    executed = execution.execute(trajectory, target)
+    nan = float('nan')
+    executed = (execution.execute(trajectory, target) if trajectory.shape[-1] == 2 else
+                execution.Execution(None, nan, nan, nan, nan))   # the rod is planar
     paper = PAPER.get(task)
     paper_time = paper_error = ''
     if paper:
@@ -256,6 +289,8 @@ def markdown(rows, machine):
         '| start -> target | method | executed vs planned: mean / max '
         '| executed final vs target: mean / max |', '|---|---|---|---|']
     for r in rows:
+        if not np.isfinite(r['executed_vs_planned_mean_m']):
+            continue                                # 3D: the elastic rod is planar
         lines.append(
             f"| {r['task']} | {r['method']} "
             f"| {1e3 * r['executed_vs_planned_mean_m']:.1f} / "
@@ -268,7 +303,7 @@ def markdown(rows, machine):
         '|---|---|---|---|---|---|---|---|---|---|',
     ]
     for r in rows:
-        if not r['method'].startswith('SCOPE ('):
+        if not r['method'].startswith('SCOPE (') or 'compiled_median_s' not in r:
             continue
         guide = r['method'].split('(')[1].split()[0]
         lines.append(
@@ -420,6 +455,8 @@ def parse_args(argv):
                         choices=list(tasks.TASKS), help='tasks (default: all four)')
     parser.add_argument('--output-dir', default='output/benchmark',
                         help='where CSV, Markdown and figures go (default output/benchmark)')
+    parser.add_argument('--no-3d', action='store_true',
+                        help='skip the 3D task (the target turned out of the plane)')
     parser.add_argument('--scaling', action='store_true',
                         help='also measure N in {20,50,100,200} x T in {20,50,100}')
     parser.add_argument('--scaling-only', action='store_true',
@@ -450,6 +487,9 @@ def main(argv=None):
         rows += task_rows
         task_figure(os.path.join(args.output_dir, f'{name.replace("->", "_to_")}.png'),
                     name, plans)
+    if not args.no_3d:
+        for name in tasks.TASKS_3D:
+            rows += run_task_3d(name, args.num_points, args.num_steps, args.repeats)
     write_csv(os.path.join(args.output_dir, 'results.csv'), rows)
     loops = [row for name in args.tasks
              for row in closed_loop_rows(name, args.num_points, args.num_steps)]

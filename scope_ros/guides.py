@@ -29,11 +29,14 @@ def angle(start, target, num_steps):
     centroid moves on the straight line between the two shapes' centroids; its end nodes (which
     the guide term leaves free) follow it, so the grippers' paths are consistent with the shapes.
 
+    In space (d = 3) each segment's direction turns on the great circle from its start to its
+    target direction, at the same constant rate.
+
     Parameters
     ----------
-    start : array_like, shape (N, 2)
+    start : array_like, shape (N, 2) or (N, 3)
         The shape at t = 0.
-    target : array_like, shape (N, 2)
+    target : array_like, shape (N, 2) or (N, 3)
         The shape at t = T - 1.
     num_steps : int
         T.
@@ -41,8 +44,8 @@ def angle(start, target, num_steps):
     """
     start = np.asarray(start, dtype=float)
     target = np.asarray(target, dtype=float)
-    if start.shape[1] != 2:
-        raise ValueError(f'the angle guide is planar: shapes must be (N, 2), got {start.shape}')
+    if start.shape[1] == 3:
+        return _angle_3d(start, target, num_steps)
     seg_start, seg_target = shapes.segments(start), shapes.segments(target)
     angle_start = np.arctan2(seg_start[:, 1], seg_start[:, 0])
     turn = wrap_angle(np.arctan2(seg_target[:, 1], seg_target[:, 0]) - angle_start)
@@ -54,6 +57,35 @@ def angle(start, target, num_steps):
     steps = lengths[..., None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     chain = np.concatenate([np.zeros((num_steps, 1, 2)), np.cumsum(steps, axis=1)], axis=1)
     centroid = (1.0 - s) * start.mean(axis=0) + s * target.mean(axis=0)   # (T, 2)
+    guide = chain - chain.mean(axis=1, keepdims=True) + centroid[:, None, :]
+    guide[0], guide[-1] = start, target
+    return guide
+
+
+def _angle_3d(start, target, num_steps):
+    """Do the angle guide in space: each segment turns on the great circle to its target."""
+    seg_start, seg_target = shapes.segments(start), shapes.segments(target)
+    len_start = np.linalg.norm(seg_start, axis=1)
+    len_target = np.linalg.norm(seg_target, axis=1)
+    a = seg_start / len_start[:, None]
+    b = seg_target / len_target[:, None]
+    cosine = np.clip(np.sum(a * b, axis=1), -1.0, 1.0)
+    theta = np.arccos(cosine)                                           # (N-1,)
+    # The unit vector orthogonal to a towards b; for (anti)parallel pairs any orthogonal one.
+    towards = b - cosine[:, None] * a
+    norm = np.linalg.norm(towards, axis=1)
+    fallback = np.cross(a, [0.0, 0.0, 1.0])
+    fallback[np.linalg.norm(fallback, axis=1) < 1e-9] = [1.0, 0.0, 0.0]
+    towards = np.where(norm[:, None] > 1e-12, towards / np.maximum(norm, 1e-300)[:, None],
+                       fallback / np.linalg.norm(fallback, axis=1, keepdims=True))
+    s = np.linspace(0.0, 1.0, num_steps)[:, None]                      # (T, 1)
+    angle_t = s * theta[None]                                          # (T, N-1)
+    direction = (np.cos(angle_t)[..., None] * a[None]
+                 + np.sin(angle_t)[..., None] * towards[None])         # (T, N-1, 3)
+    lengths = (1.0 - s) * len_start[None] + s * len_target[None]
+    chain = np.concatenate([np.zeros((num_steps, 1, 3)),
+                            np.cumsum(lengths[..., None] * direction, axis=1)], axis=1)
+    centroid = (1.0 - s) * start.mean(axis=0) + s * target.mean(axis=0)
     guide = chain - chain.mean(axis=1, keepdims=True) + centroid[:, None, :]
     guide[0], guide[-1] = start, target
     return guide

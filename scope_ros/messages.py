@@ -2,7 +2,8 @@
 Conversions between numpy shapes and ROS messages (no rclpy: messages only).
 
 Shapes are (N, d) arrays and trajectories (T, N, d); in 2D the messages carry ``plane_z`` as z.
-Orientations are yaw-only quaternions (rotation about z).
+Orientations point a frame's x axis along the cable (a tangent or an end segment): yaw about z,
+then pitch; in 2D that is a yaw-only quaternion.
 """
 
 import math
@@ -25,6 +26,27 @@ RIGHT_GRIPPER = 'right_gripper'
 def yaw_to_quaternion(yaw):
     """Return the quaternion of a rotation by ``yaw`` (rad) about z."""
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def direction_to_quaternion(direction):
+    """
+    Return the quaternion turning the x axis onto ``direction`` (2 or 3 components), no roll.
+
+    Yaw about z, then pitch about the new y axis (positive pitch tilts x down, ROS's REP 103).
+    """
+    v = np.zeros(3)
+    v[:len(direction)] = direction
+    yaw = math.atan2(v[1], v[0])
+    pitch = -math.atan2(v[2], math.hypot(v[0], v[1]))
+    cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
+    cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
+    return Quaternion(x=-sy * sp, y=cy * sp, z=sy * cp, w=cy * cp)
+
+
+def quaternion_to_direction(q):
+    """Return the unit vector (3,) that a quaternion turns the x axis onto."""
+    return np.array([1.0 - 2.0 * (q.y * q.y + q.z * q.z), 2.0 * (q.x * q.y + q.w * q.z),
+                     2.0 * (q.x * q.z - q.w * q.y)])
 
 
 def quaternion_to_yaw(q):
@@ -67,24 +89,20 @@ def _xyz(point, plane_z):
 
 def shape_to_path(shape, header, plane_z=0.0):
     """Return a nav_msgs/Path through a shape (N, d); poses face along the cable's tangent."""
-    yaws = _tangent_yaws(shape)
     path = Path(header=header)
-    for point, yaw in zip(shape, yaws):
+    for point, tangent in zip(shape, shapes.tangents(shape)):
         x, y, z = _xyz(point, plane_z)
         pose = PoseStamped(header=header)
-        pose.pose = Pose(position=Point(x=x, y=y, z=z), orientation=yaw_to_quaternion(yaw))
+        pose.pose = Pose(position=Point(x=x, y=y, z=z),
+                         orientation=direction_to_quaternion(tangent))
         path.poses.append(pose)
     return path
 
 
-def _tangent_yaws(shape):
-    tangent = shapes.tangents(shape)
-    return np.arctan2(tangent[:, 1], tangent[:, 0])
-
-
-def _transform(point, yaw, plane_z):
+def _transform(point, direction, plane_z):
     x, y, z = _xyz(point, plane_z)
-    return Transform(translation=Vector3(x=x, y=y, z=z), rotation=yaw_to_quaternion(yaw))
+    return Transform(translation=Vector3(x=x, y=y, z=z),
+                     rotation=direction_to_quaternion(direction))
 
 
 def node_joint_names(num_points):
@@ -102,9 +120,9 @@ def trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     msg = MultiDOFJointTrajectory(header=header,
                                   joint_names=node_joint_names(trajectory.shape[1]))
     for t, shape in enumerate(trajectory):
-        yaws = _tangent_yaws(shape)
         msg.points.append(MultiDOFJointTrajectoryPoint(
-            transforms=[_transform(p, yaw, plane_z) for p, yaw in zip(shape, yaws)],
+            transforms=[_transform(p, tangent, plane_z)
+                        for p, tangent in zip(shape, shapes.tangents(shape))],
             time_from_start=to_duration(t * step_duration)))
     return msg
 
@@ -120,7 +138,7 @@ def trajectory_from_msg(msg, dimension=2):
 
 def gripper_poses(trajectory):
     """
-    Return the two grippers' planned poses: positions (T, 2, d) and yaws (T, 2).
+    Return the two grippers' planned poses in the plane: positions (T, 2, d) and yaws (T, 2).
 
     The left gripper holds node 0 and the right gripper node N-1; each yaw is its end segment's
     direction, pointing from node 0 towards node N-1.
@@ -130,22 +148,32 @@ def gripper_poses(trajectory):
     return positions, np.stack([left_yaw, right_yaw], axis=1)
 
 
+def gripper_directions(trajectory):
+    """Return the grippers' positions (T, 2, d) and end-segment unit directions (T, 2, d)."""
+    positions = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
+    ends = np.stack([trajectory[:, 1] - trajectory[:, 0],
+                     trajectory[:, -1] - trajectory[:, -2]], axis=1)
+    return positions, ends / np.linalg.norm(ends, axis=-1, keepdims=True)
+
+
 def gripper_trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     """Return the grippers' plan as a MultiDOFJointTrajectory: left_gripper, right_gripper."""
-    positions, yaws = gripper_poses(trajectory)
+    positions, directions = gripper_directions(trajectory)
     msg = MultiDOFJointTrajectory(header=header, joint_names=[LEFT_GRIPPER, RIGHT_GRIPPER])
     for t in range(trajectory.shape[0]):
         msg.points.append(MultiDOFJointTrajectoryPoint(
-            transforms=[_transform(positions[t, j], yaws[t, j], plane_z) for j in range(2)],
+            transforms=[_transform(positions[t, j], directions[t, j], plane_z)
+                        for j in range(2)],
             time_from_start=to_duration(t * step_duration)))
     return msg
 
 
-def waypoint_msg(position, yaw, header, plane_z=0.0):
-    """Return one gripper waypoint as a PoseStamped."""
+def waypoint_msg(position, direction, header, plane_z=0.0):
+    """Return one gripper waypoint as a PoseStamped, its x axis along ``direction``."""
     x, y, z = _xyz(position, plane_z)
     msg = PoseStamped(header=header)
-    msg.pose = Pose(position=Point(x=x, y=y, z=z), orientation=yaw_to_quaternion(yaw))
+    msg.pose = Pose(position=Point(x=x, y=y, z=z),
+                    orientation=direction_to_quaternion(direction))
     return msg
 
 

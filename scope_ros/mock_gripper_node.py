@@ -28,8 +28,9 @@ PARAMETERS = (
     Spec('initial_placement', 'start', "placement of the benchmark shape: 'start' (mirrored "
          "in y), 'target' (shifted +0.1 m in x) or 'none'",
          choices=('start', 'target', 'none')),
-    Spec('initial_points', [0.0], 'initial shape as a flat list x0, y0, x1, y1, ... '
-         '(m); [0.0] = use initial_shape'),
+    Spec('initial_points', [0.0], 'initial shape as a flat list x0, y0, x1, y1, ... (m; '
+         'x0, y0, z0, ... with dimension 3); [0.0] = use initial_shape'),
+    Spec('dimension', 2, '2: a planar cable at plane_z; 3: a cable in space (ideal model)', 2, 3),
     Spec('num_points', 20, 'nodes of the benchmark shape', 3, 500),
     Spec('max_speed', 0.2, 'largest gripper speed (m/s)', 1e-4, 10.0),
     Spec('publish_rate', 20.0, 'rate (Hz) of the simulation and of current_shape', 0.1, 1000.0),
@@ -47,11 +48,14 @@ PARAMETERS = (
 )
 
 
-def initial_shape(initial_points, name, placement, num_points):
-    """Return the cable's initial shape (N, 2) from the node's parameters."""
+def initial_shape(initial_points, name, placement, num_points, dimension=2, plane_z=0.0):
+    """Return the cable's initial shape (N, d) from the node's parameters."""
     if len(initial_points) > 1:
-        return request.points_from_flat(initial_points, 2, 'initial_points')
-    return tasks.benchmark_shape(name, num_points, placement)
+        return request.points_from_flat(initial_points, dimension, 'initial_points')
+    shape = tasks.benchmark_shape(name, num_points, placement)
+    if dimension == 3:
+        shape = np.column_stack([shape, np.full(len(shape), plane_z)])
+    return shape
 
 
 class MockGripperNode(Node):
@@ -61,11 +65,14 @@ class MockGripperNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         values = declare(self, PARAMETERS)
         shape = initial_shape(values['initial_points'], values['initial_shape'],
-                              values['initial_placement'], values['num_points'])
+                              values['initial_placement'], values['num_points'],
+                              values['dimension'], values['plane_z'])
         workspace = request.points_from_flat(values['workspace'], 2, 'workspace')
         if workspace.shape != (2, 2) or np.any(workspace[:, 0] >= workspace[:, 1]):
             raise ValueError(f'workspace must be xmin, xmax, ymin, ymax with min < max, got '
                              f'{values["workspace"]}')
+        if shape.shape[1] == 3:     # the box bounds x and y; z is free
+            workspace = np.vstack([workspace, [-np.inf, np.inf]])
         rod = {'stretch_stiffness': values['stretch_stiffness'],
                'bend_stiffness': values['bend_stiffness']}
         self.sim = MockGripper(shape, values['max_speed'], values['cable_model'], workspace,

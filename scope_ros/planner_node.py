@@ -52,6 +52,8 @@ PARAMETERS = (
          'is a failure', 0.0, 3600.0),
     Spec('planar_tolerance', 0.001, 'largest distance (m) of any input point from the '
          "cable's plane (the current shape's z)", 0.0, 10.0),
+    Spec('dimension', 2, "2: plan in the cable's plane (input z must be constant); 3: plan in "
+         'space (Path z used; gripper orientation from the end tangents)', 2, 3),
     Spec('replan_rate', 0.0, 'closed loop: while a plan streams, replan from the latest '
          'current_shape to its target over the remaining steps this often (Hz); 0 = off',
          0.0, 100.0),
@@ -164,11 +166,14 @@ class PlannerNode(Node):
         """Validate a request against the current shape and snapshot the parameters for it."""
         if current is None:
             raise ShapeError('no current_shape received yet: nothing to plan from')
+        dimension = self.param('dimension')
+        if dimension == 3 and self.param('method') == 'energy':
+            raise ShapeError('method energy is planar: set dimension to 2, or use scope')
         prepared = request.prepare(
             messages.path_to_points(current), messages.path_to_points(target_msg),
             self.param('num_points'), self.param('length_tolerance'),
             self.param('planar_tolerance'), current.header.frame_id,
-            target_msg.header.frame_id)
+            target_msg.header.frame_id, dimension)
         names = ('num_steps', 'step_duration', 'w_smooth', 'w_guide', 'guide', 'method',
                  'solver_time_limit')
         return {'id': request_id, 'request': prepared,
@@ -261,8 +266,9 @@ class PlannerNode(Node):
         # The stream goes on on its own schedule: the replan's step 0 is where the grippers
         # are now, and its step 1 is due when the old plan's next waypoint was.
         stamp_ns = stream['stamp_ns'] + (stream['next'] - 1) * stream['step_ns']
-        positions, yaws = self._publish_plan(result, job, stamp_ns)
-        stream.update(positions=positions, yaws=yaws, stamp_ns=stamp_ns, next=1, fresh=True)
+        positions, directions = self._publish_plan(result, job, stamp_ns)
+        stream.update(positions=positions, directions=directions, stamp_ns=stamp_ns, next=1,
+                      fresh=True)
         self._active = job
 
     def _replan(self):
@@ -278,13 +284,14 @@ class PlannerNode(Node):
             if self._pending is not None or self._solved is not None:
                 return                      # the solver is busy with something newer
         prepared = active['request']
-        target = np.column_stack([prepared.target, np.full(len(prepared.target),
-                                                           prepared.plane_z)])
+        target = prepared.target
+        if target.shape[1] == 2:
+            target = np.column_stack([target, np.full(len(target), prepared.plane_z)])
         try:
             request_ = request.prepare(
                 messages.path_to_points(current), target, len(prepared.target),
                 self.param('length_tolerance'), self.param('planar_tolerance'),
-                current.header.frame_id, active['frame_id'])
+                current.header.frame_id, active['frame_id'], prepared.target.shape[1])
         except ValueError as error:
             self.get_logger().warning(f'no replan: {error}', throttle_duration_sec=1.0)
             return
@@ -306,13 +313,14 @@ class PlannerNode(Node):
         self.gripper_pub.publish(
             messages.gripper_trajectory_to_msg(trajectory, header, step, z))
         self.markers_pub.publish(messages.shapes_to_markers(trajectory, header, z))
-        return messages.gripper_poses(trajectory)
+        return messages.gripper_directions(trajectory)
 
     def _publish(self, result, job):
         step = job['step_duration']
         stamp_ns = self.get_clock().now().nanoseconds
-        positions, yaws = self._publish_plan(result, job, stamp_ns)
-        self._stream = {'positions': positions, 'yaws': yaws, 'frame_id': job['frame_id'],
+        positions, directions = self._publish_plan(result, job, stamp_ns)
+        self._stream = {'positions': positions, 'directions': directions,
+                        'frame_id': job['frame_id'],
                         'stamp_ns': stamp_ns, 'step_ns': int(round(step * 1e9)),
                         'plane_z': job['request'].plane_z, 'next': 0}
         self._active = job
@@ -345,7 +353,8 @@ class PlannerNode(Node):
             stream['stamp_ns'] + k * stream['step_ns']))
         for j, side in enumerate((messages.LEFT_GRIPPER, messages.RIGHT_GRIPPER)):
             self.waypoint_pubs[side].publish(messages.waypoint_msg(
-                stream['positions'][k, j], stream['yaws'][k, j], header, stream['plane_z']))
+                stream['positions'][k, j], stream['directions'][k, j], header,
+                stream['plane_z']))
         stream['next'] = k + 1
         stream['fresh'] = False
         if stream['next'] >= len(stream['positions']):

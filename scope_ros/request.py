@@ -35,7 +35,7 @@ class PlanRequest:
 
 
 def prepare(start_points, target_points, num_points, length_tolerance, planar_tolerance=1e-3,
-            start_frame='', target_frame=''):
+            start_frame='', target_frame='', dimension=2):
     """
     Validate and resample a planning request.
 
@@ -56,6 +56,8 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
         The current shape's frame; '' for unknown.
     target_frame : str
         The target's frame; '' takes the current shape's.
+    dimension : int
+        2: plan in the cable's plane (x, y; points off it are refused); 3: plan in space.
 
     Returns
     -------
@@ -74,6 +76,11 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
                          f"'{start_frame}': send the target in the cable's frame")
     start = shapes.as_shape(start_points, name='current shape')
     target = shapes.as_shape(target_points, name='target shape')
+    if dimension == 3:
+        start, target = (np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
+                         for p in (start, target))
+        start, target = _to_nodes(start, num_points), _to_nodes(target, num_points)
+        return _checked_length(start, target, length_tolerance, 0.0)
     plane_z = 0.0
     if start.shape[1] == 3:
         plane_z = float(start[0, 2])
@@ -87,6 +94,10 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
                     f'{planar_tolerance:.4f} m; planning is 2D)')
     start = _to_nodes(start[:, :2], num_points)
     target = _to_nodes(target[:, :2], num_points)
+    return _checked_length(start, target, length_tolerance, plane_z)
+
+
+def _checked_length(start, target, length_tolerance, plane_z):
     cable_length = float(shapes.length(start))
     target_length = float(shapes.length(target))
     difference = target_length - cable_length

@@ -176,6 +176,27 @@ def benchmark_shape(name, num_points=20, placement='none', cable_length=CABLE_LE
     return shape
 
 
+TASKS_3D = {'QSW->HSW tilted': ('QSW', 'HSW', 60.0)}
+"""A 3D task: the target shape turned out of the start's plane about x (degrees)."""
+
+
+def task_3d(name, num_points=20):
+    """
+    Return a 3D task's start and target shapes, each (num_points, 3).
+
+    The start lies in z = 0 as in the planar task; the target is the planar target turned about
+    the x axis through its first node, out of the start's plane.
+    """
+    start_name, target_name, tilt = TASKS_3D[name]
+    start = np.column_stack([benchmark_shape(start_name, num_points, 'start'),
+                             np.zeros(num_points)])
+    flat = benchmark_shape(target_name, num_points, 'target')
+    a = np.deg2rad(tilt)
+    y = flat[:, 1] - flat[0, 1]
+    target = np.column_stack([flat[:, 0], flat[0, 1] + np.cos(a) * y, np.sin(a) * y])
+    return start, target
+
+
 def task(name, num_points=20):
     """
     Return a benchmark task's start and target shapes.

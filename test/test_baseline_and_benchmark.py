@@ -105,13 +105,15 @@ def test_a_forced_shortcut_that_cannot_certify_fails_instead_of_answering():
 def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, capsys):
     assert benchmark.main(['-N', '8', '-T', '6', '--repeats', '1', '--tasks', 'QSW->HSW',
                            'U->QSW', '--output-dir', str(tmp_path)]) == 0
+    # The 3D task's rows come last: SCOPE and the refinement, both guides, no baseline.
     with open(tmp_path / 'results.csv', encoding='utf-8') as stream:
         rows = list(csv.DictReader(stream))
+    scope_methods = ('SCOPE (linear guide)', 'SCOPE inextensible (linear guide)',
+                     'SCOPE (angle guide)', 'SCOPE inextensible (angle guide)')
     assert [(r['task'], r['method']) for r in rows] == [
         (task, method) for task in ('QSW->HSW', 'U->QSW')
-        for method in ('SCOPE (linear guide)', 'SCOPE inextensible (linear guide)',
-                       'SCOPE (angle guide)', 'SCOPE inextensible (angle guide)',
-                       'energy-based')]
+        for method in scope_methods + ('energy-based',)] + [
+        ('QSW->HSW tilted', method) for method in scope_methods]
     for r in rows:
         assert int(r['N']) == 8 and int(r['T']) == 6
         assert float(r['median_s']) > 0 and float(r['max_length_error_m']) >= 0
@@ -119,14 +121,15 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
             assert float(r['max_length_error_m']) < 1e-3
         elif r['method'].startswith('SCOPE'):
             assert float(r['diff_vs_plain_m']) < 1e-5 and float(r['final_error_max_m']) < 1e-9
-            assert r['paper_time_s'] == str(benchmark.PAPER[r['task']][0])
+            if r['task'] in benchmark.PAPER:
+                assert r['paper_time_s'] == str(benchmark.PAPER[r['task']][0])
     assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()
     with open(tmp_path / 'closed_loop.csv', encoding='utf-8') as stream:
         loops = list(csv.DictReader(stream))
     assert [(r['task'], r['loop']) for r in loops] == [
         (task, loop) for task in ('QSW->HSW', 'U->QSW') for loop in ('open', 'closed')]
     assert all(int(r['replans']) == 3 for r in loops if r['loop'] == 'closed')
-    assert all(float(r['executed_vs_planned_mean_m']) >= 0 for r in rows)
+    assert all(float(r['executed_vs_planned_mean_m']) >= 0 for r in rows[:-4])
     assert (tmp_path / 'QSW_to_HSW.png').stat().st_size > 10_000
     assert '| QSW->HSW | SCOPE (linear guide) |' in capsys.readouterr().out
 

@@ -1,0 +1,81 @@
+"""Planning in space (dimension 3): the core, the angle guide, the nodes and the mock."""
+
+from conftest import Collector
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from scope_ros import guides, inextensible, messages, request, scope, shapes, tasks
+from scope_ros.mock_gripper_node import MockGripperNode
+from scope_ros.planner_node import PlannerNode, RELIABLE
+from std_msgs.msg import Header
+from test_closed_loop import at_rest_within
+from test_planner_node import wait_until
+
+
+def test_scope_in_space_is_the_interpolation_and_the_refinement_keeps_lengths():
+    start, target = tasks.task_3d('QSW->HSW tilted')
+    assert np.ptp(target[:, 2]) > 0.05 and shapes.length(target) == pytest.approx(
+        shapes.length(start), abs=1e-5)
+    result = scope.ScopePlanner().plan(start, target, 12)
+    assert result.success and result.trajectory.shape == (12, 20, 3)
+    np.testing.assert_allclose(result.trajectory, guides.linear(start, target, 12), atol=1e-9)
+    refined = inextensible.InextensiblePlanner(scope.ScopePlanner()).plan(
+        start, target, 12, guides.angle(start, target, 12))
+    assert refined.success and refined.max_length_error < 1e-3 < result.max_length_error
+
+
+def test_the_angle_guide_in_space_keeps_segment_lengths():
+    start, target = tasks.task_3d('QSW->HSW tilted')
+    guide = guides.angle(start, target, 9)
+    s = np.linspace(0, 1, 9)[:, None]
+    expected = (1 - s) * shapes.segment_lengths(start) + s * shapes.segment_lengths(target)
+    np.testing.assert_allclose(shapes.segment_lengths(guide), expected, rtol=1e-9)
+    np.testing.assert_array_equal(guide[-1], target)
+    assert np.ptp(guide[4][:, 2]) > 0.01          # it leaves the plane on the way
+
+
+def test_2d_mode_refuses_what_3d_mode_plans():
+    start, target = tasks.task_3d('QSW->HSW tilted')
+    with pytest.raises(ValueError, match="leaves the cable's plane"):
+        request.prepare(start, target, 20, 0.01)
+    prepared = request.prepare(start, target, 20, 0.01, dimension=3)
+    assert prepared.target.shape == (20, 3)
+
+
+def test_gripper_orientation_follows_the_end_tangent_in_space():
+    direction = np.array([0.3, -0.4, 0.5])
+    q = messages.direction_to_quaternion(direction)
+    np.testing.assert_allclose(messages.quaternion_to_direction(q),
+                               direction / np.linalg.norm(direction), atol=1e-12)
+    assert np.hypot(q.x, q.y) > 0.1               # not a yaw-only rotation
+
+
+def test_the_planner_and_the_mock_move_a_cable_in_space(ros):
+    start, target = tasks.task_3d('QSW->HSW tilted')
+    planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
+        Parameter('step_duration', value=0.05), Parameter('dimension', value=3)]))
+    ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
+        Parameter('dimension', value=3), Parameter('publish_rate', value=100.0),
+        Parameter('max_speed', value=2.0)]))
+    node = ros.node('test_3d')
+    current, left = Collector(), Collector()
+    node.create_subscription(Path, 'current_shape', current, qos_profile_sensor_data)
+    node.create_subscription(PoseStamped, 'left_gripper/waypoint', left, RELIABLE)
+    target_pub = node.create_publisher(Path, 'target_shape', RELIABLE)
+    assert wait_until(lambda: planner.current is not None
+                      and target_pub.get_subscription_count() > 0)
+    target_pub.publish(messages.shape_to_path(target, Header(frame_id='world')))
+
+    def in_space(paths):
+        return at_rest_within(target[:, :2], 1e-3)(paths) and np.allclose(
+            messages.path_to_points(paths[-1])[:, 2], target[:, 2], atol=1e-3)
+    assert current.wait_for(in_space), 'the cable did not reach the 3D target'
+    assert left.wait_for(lambda msgs: len(msgs) >= 20)
+    plan = planner.plan.trajectory
+    ends = plan[:, 1] - plan[:, 0]
+    for k, msg in enumerate(left.messages[:20]):
+        np.testing.assert_allclose(messages.quaternion_to_direction(msg.pose.orientation),
+                                   ends[k] / np.linalg.norm(ends[k]), atol=1e-9)

@@ -172,7 +172,8 @@ def _summarise(args, monitor, target, reached, executed_for):
     print(f'task                      {args.task}  (N = {plan.shape[1]}, T = {plan.shape[0]})')
     print(f'planner outcome           {monitor.outcome.message} '
           f'({"OK" if monitor.outcome.level == DiagnosticStatus.OK else "ERROR"})')
-    print(f'solve time                {1e3 * float(values["solve_time_s"]):.1f} ms'
+    print(f'solve time                {1e3 * float(values["solve_time_s"]):.3g} ms'
+          f' ({values.get("solve_path", "?")})'
           f'{"  (first plan: includes compiling the problem)" if compiled else ""}')
     print(f'max length error          {100 * np.max(length_errors):.2f} cm '
           f'(cable {100 * cable_length:.2f} cm)')

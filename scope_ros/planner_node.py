@@ -8,6 +8,7 @@ the latest current shape; the plan goes out as ``planned_trajectory`` (latched),
 request, planned or refused and why, goes to ``/diagnostics`` and the log.
 """
 
+import collections
 import sys
 import threading
 import time
@@ -90,7 +91,8 @@ class PlannerNode(Node):
         self.requests = 0
         self.plans = 0
         self._pending = None                 # the next job for the worker
-        self._solved = None                  # the worker's last (job, result)
+        self._solving = None                 # the job the worker is solving
+        self._solved = collections.deque()   # (job, result) pairs for the executor
         self._closing = False
         self._stream = None
         self._stream_timer = None
@@ -175,7 +177,7 @@ class PlannerNode(Node):
             self.param('planar_tolerance'), current.header.frame_id,
             target_msg.header.frame_id, dimension)
         names = ('num_steps', 'step_duration', 'w_smooth', 'w_guide', 'guide', 'method',
-                 'solver_time_limit')
+                 'solver_time_limit', 'length_tolerance', 'planar_tolerance')
         return {'id': request_id, 'request': prepared,
                 'frame_id': target_msg.header.frame_id or current.header.frame_id,
                 **{name: self.param(name) for name in names}}
@@ -189,18 +191,26 @@ class PlannerNode(Node):
                 if self._closing:
                     return
                 job, self._pending = self._pending, None
+                self._solving = job
             try:
                 result = self._solve(job)
             except Exception as error:  # noqa: B902 - a solver bug must not kill the planner
                 result = PlanResult(None, f'solver error: {type(error).__name__}: {error}',
                                     0.0, job['request'].cable_length, 0.0)
             with self._lock:
-                newer = self._pending is not None
+                self._solving = None
+                if self._closing:
+                    return                  # the node is being destroyed: touch nothing
+                pending = self._pending
+                if pending is not None and pending.get('replan') and not job.get('replan'):
+                    self._pending = pending = None   # a replan of the plan this one replaces
+                newer = pending is not None and not pending.get('replan')
                 if not newer:
-                    self._solved = (job, result)
-            if newer and not job.get('replan'):
-                # Computed for a target that a newer one replaced while it was solving.
-                self._report_superseded(job)
+                    self._solved.append((job, result))
+            if newer:
+                if not job.get('replan'):
+                    # Computed for a target that a newer one replaced while it was solving.
+                    self._report_superseded(job)
             else:
                 self._solved_signal.trigger()
 
@@ -222,11 +232,14 @@ class PlannerNode(Node):
     # --- outputs (executor thread, plan group) ------------------------------------------------
 
     def _on_solved(self):
-        with self._lock:
-            solved, self._solved = self._solved, None
-        if solved is None:
-            return
-        job, result = solved
+        while True:
+            with self._lock:
+                if not self._solved:
+                    return
+                job, result = self._solved.popleft()
+            self._on_result(job, result)
+
+    def _on_result(self, job, result):
         if job.get('replan'):
             self._on_replanned(job, result)
             return
@@ -259,16 +272,20 @@ class PlannerNode(Node):
             self.get_logger().warning(f'replan failed, the stream goes on: {result.status}',
                                       throttle_duration_sec=1.0)
             return
+        # The replan's step 0 is the slot the grippers were heading for when it was queued;
+        # the stream goes on on its own schedule with the replan's step for the next slot.
+        stamp_ns = job['step0_due_ns']
+        due_next = stream['stamp_ns'] + stream['next'] * stream['step_ns']
+        next_step = int(round((due_next - stamp_ns) / stream['step_ns']))
+        if next_step >= len(result.trajectory):
+            return                          # solved too late to use
         with self._lock:
             self.plan = result
             self.replans += 1
             self.replan_latency = time.perf_counter() - job['began']
-        # The stream goes on on its own schedule: the replan's step 0 is where the grippers
-        # are now, and its step 1 is due when the old plan's next waypoint was.
-        stamp_ns = stream['stamp_ns'] + (stream['next'] - 1) * stream['step_ns']
         positions, directions = self._publish_plan(result, job, stamp_ns)
-        stream.update(positions=positions, directions=directions, stamp_ns=stamp_ns, next=1,
-                      fresh=True)
+        stream.update(positions=positions, directions=directions, stamp_ns=stamp_ns,
+                      next=next_step, fresh=True)
         self._active = job
 
     def _replan(self):
@@ -281,8 +298,9 @@ class PlannerNode(Node):
             return                          # one step to go: nothing to gain
         with self._lock:
             current = self.current
-            if self._pending is not None or self._solved is not None:
-                return                      # the solver is busy with something newer
+            if (self._pending is not None or self._solving is not None
+                    or len(self._solved) > 0):
+                return                      # the solver is busy: requests come first
         prepared = active['request']
         target = prepared.target
         if target.shape[1] == 2:
@@ -290,15 +308,16 @@ class PlannerNode(Node):
         try:
             request_ = request.prepare(
                 messages.path_to_points(current), target, len(prepared.target),
-                self.param('length_tolerance'), self.param('planar_tolerance'),
+                active['length_tolerance'], active['planar_tolerance'],
                 current.header.frame_id, active['frame_id'], prepared.target.shape[1])
-        except ValueError as error:
+        except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
             self.get_logger().warning(f'no replan: {error}', throttle_duration_sec=1.0)
             return
         job = dict(active, request=request_, num_steps=remaining + 1, replan=True,
-                   began=time.perf_counter())
+                   began=time.perf_counter(),
+                   step0_due_ns=stream['stamp_ns'] + (stream['next'] - 1) * stream['step_ns'])
         with self._lock:
-            if self._pending is None:
+            if self._pending is None and self._solving is None:
                 self._pending = job
                 self._lock.notify_all()
 
@@ -391,7 +410,7 @@ class PlannerNode(Node):
                       ('replans', self.replans),
                       ('last_replan_latency_s', 'none' if self.replan_latency is None
                        else f'{self.replan_latency:.6f}'),
-                      ('solving', self._pending is not None or self._solved is not None),
+                      ('solving', self._solving is not None or self._pending is not None),
                       ('streaming', self._stream is not None)]
         if current is None:
             status = messages.diagnostic_status(

@@ -359,6 +359,8 @@ class ScopeProblem:
             trajectory = self._closed_form(start, target, guide)
             used = 'closed_form'
             status = self._certify(trajectory, segment_length)
+        if path == 'end_cones' and N < 4:
+            status = 'end_cones needs N >= 4: its two end pairs of nodes overlap'
         if status != cp.OPTIMAL and path in ('auto', 'end_cones') and N >= 4:
             if trajectory is None:
                 trajectory = self._closed_form(start, target, guide)
@@ -368,7 +370,9 @@ class ScopeProblem:
             used = 'end_cones'
             if status == cp.OPTIMAL:
                 status = self._certify(trajectory, segment_length)
-        if status != cp.OPTIMAL and path in ('auto', 'conic'):
+        # A solver limit hit is the plan's failure, not a reason to start again from scratch.
+        limited = status is not None and status.startswith(cp.USER_LIMIT)
+        if status != cp.OPTIMAL and path in ('auto', 'conic') and not limited:
             if self._conic is None:
                 self._conic = ConicProblem(N, T, d, self.w_smooth, self.w_guide)
                 compiled = True
@@ -422,12 +426,13 @@ class ScopeProblem:
         except cp.error.SolverError as error:
             status = f'solver error: {error}'
         self._compiled.add(name)
-        if status in cp.settings.INF_OR_UNB:
+        # cvxpy counts user_limit among its inaccurate statuses: name it first.
+        if status == cp.USER_LIMIT:
+            status = f'{status} (a solver limit, time_limit or max_iter, was hit)'
+        elif status in cp.settings.INF_OR_UNB:
             status = f'{status} (no trajectory satisfies the constraints)'
         elif status in cp.settings.INACCURATE:
             status = f'{status} (the solver stopped before certifying an optimum)'
-        elif status == cp.USER_LIMIT:
-            status = f'{status} (a solver limit, such as time_limit, was hit)'
         return str(status)
 
     def _end_cones(self, trajectory, start, target, guide, segment_length, solver_options):
@@ -578,7 +583,8 @@ class ConicProblem:
         return np.concatenate([start[None], interior, target[None]]), status
 
 
-CLARABEL_SETTINGS = {'tol_gap_abs': 1e-10, 'tol_gap_rel': 1e-10, 'tol_feas': 1e-10}
+CLARABEL_SETTINGS = {'tol_gap_abs': 1e-10, 'tol_gap_rel': 1e-10, 'tol_feas': 1e-10,
+                     'time_limit': float('inf'), 'max_iter': 200}
 """
 Clarabel's tolerances here: 1000 times tighter than its defaults.
 
@@ -586,7 +592,8 @@ The objective is strongly convex but flat (its smallest curvature is about w1 (p
 interior-point answer with duality gap eps lies about sqrt(eps) from the optimum: with Clarabel's
 defaults 1e-5 m and more inside nearly active cones; with these, two conic answers agree to about
 1e-5 m and a cone-free one to a few 1e-6 m, for one or two more iterations. 1e-11 is beyond what
-Clarabel certifies here (it reports an inaccurate solution).
+Clarabel certifies here (it reports an inaccurate solution). The limits are Clarabel's defaults,
+passed every time because cvxpy keeps the settings of a problem's previous solve.
 """
 
 CONE_TOLERANCE = 1e-7

@@ -10,7 +10,7 @@ import numpy as np
 from rclpy.parameter import Parameter
 from scope_ros import guides, messages, scope, shapes, tasks
 from scope_ros.planner_node import PlannerNode, RELIABLE
-from test_planner_node import Client
+from test_planner_node import Client, wait_until
 
 
 def make_planner(ros, **overrides):
@@ -76,8 +76,9 @@ def test_a_solver_time_limit_hit_is_a_failure_and_nothing_is_published(ros):
     start, target = tasks.task('I->S')
     status = client.send(planner, start, target)
     assert status.level == DiagnosticStatus.ERROR
-    assert status.message == ('solver failed: user_limit (a solver limit, time_limit, '
-                              'was hit)')
+    assert status.message.startswith('solver failed: user_limit (a solver limit, time_limit')
+    # The limit ends the plan: auto does not start the conic fallback with a fresh budget.
+    assert {kv.key: kv.value for kv in status.values}['solve_path'] == 'end_cones'
     assert planner.plan is None and client.trajectories.messages == []
     planner.set_parameters([Parameter('solver_time_limit', value=0.0)])
     status = client.send(planner, None, target)
@@ -197,3 +198,30 @@ def test_a_storm_of_malformed_and_valid_targets(ros):
     assert planner.requests == counts['sent'] and planner.plans == counts['plans'] + 1
     assert client.diagnostics.wait_for(lambda _: any(
         s.message == 'ready' for s in client.statuses('scope_planner: state')), WAIT)
+
+
+def test_back_to_back_targets_each_get_exactly_one_status(ros):
+    planner = make_planner(ros)
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    client.set_current(planner, start)
+    before = client.publish_target(target)
+    client.publish_target(tasks.benchmark_shape('S', 20, 'target'))
+    client.publish_target(tasks.benchmark_shape('U', 20, 'target'))
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= before + 3)
+    ids = [int({kv.key: kv.value for kv in s.values}['request'])
+           for s in client.statuses()[before:]]
+    assert sorted(ids) == [1, 2, 3]
+    assert client.statuses()[-1].level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)
+
+
+def test_a_slow_request_during_a_replanning_stream_is_planned_not_superseded(ros):
+    planner = make_planner(ros, step_duration=0.1, replan_rate=50.0)
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    assert wait_until(lambda: planner.replans >= 1)          # replans are running
+    planner.set_parameters([Parameter('method', value='energy')])   # about a second per plan
+    status = client.send(planner, None, target)          # the baseline converges on this one
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert planner.plan.solve_path == 'energy'

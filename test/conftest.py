@@ -28,8 +28,15 @@ class Ros:
         rclpy.init(context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes = []
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def _spin(self):
+        # Spin in slices so that close() can stop the loop before shutting the executor down:
+        # shutdown() while another thread spins races rclpy's own guard condition.
+        while not self._stop.is_set() and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def add(self, node):
         """Spin ``node`` (created with ``context=ros.context``) and return it."""
@@ -44,8 +51,9 @@ class Ros:
 
     def close(self):
         """Stop spinning, destroy the nodes and shut the context down."""
-        self.executor.shutdown()
+        self._stop.set()
         self._thread.join(timeout=WAIT)
+        self.executor.shutdown()
         for node in self.nodes:
             node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)

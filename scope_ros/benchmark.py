@@ -21,6 +21,7 @@ import sys
 import time
 import warnings
 
+import clarabel
 import cvxpy as cp
 import numpy as np
 
@@ -341,7 +342,6 @@ def task_figure(path, name, plans):
 
 def machine_description():
     """Return a one-line description of this machine and its solver stack."""
-    import clarabel
     cpu = platform.processor() or platform.machine()
     try:
         with open('/proc/cpuinfo', encoding='utf-8') as stream:

@@ -12,6 +12,8 @@ import dataclasses
 
 import numpy as np
 
+from scope_ros import energy
+
 
 @dataclasses.dataclass
 class GripperPose:
@@ -93,7 +95,6 @@ class ElasticRod(CableModel):
     """
 
     def __init__(self, shape, stretch_stiffness=None, bend_stiffness=None):
-        from scope_ros import energy
         super().__init__(shape)
         if self._shape.shape[1] != 2 or len(self._shape) < 5:
             raise ValueError('the elastic rod is planar with at least 5 nodes; got a shape of '

@@ -20,6 +20,7 @@ from scipy.optimize import minimize
 
 from scope_ros import shapes
 from scope_ros.guides import wrap_angle
+from scope_ros.scope import PlanResult
 
 STRETCH_STIFFNESS = 4.8491e3
 """K_s * l_s of the published model: K_s = 4.8491e3 / l_s."""
@@ -224,7 +225,6 @@ class EnergyResult:
 
     def to_plan_result(self, num_steps):
         """Return a :class:`scope_ros.scope.PlanResult` of T shapes, as the planner publishes."""
-        from scope_ros.scope import PlanResult
         return PlanResult(trajectory=self.trajectory(num_steps) if self.converged else None,
                           status=self.status, solve_time=self.solve_time,
                           cable_length=self.cable_length,
@@ -233,9 +233,8 @@ class EnergyResult:
 
     def trajectory(self, num_steps):
         """Return the state sequence resampled to T shapes, (T, N, 2), to compare with SCOPE."""
-        from scope_ros.gripper_sim import shape_at
         last = len(self.states) - 1
-        return np.array([shape_at(self.states, s * last)
+        return np.array([shapes.shape_at(self.states, s * last)
                          for s in np.linspace(0.0, 1.0, num_steps)])
 
 

@@ -7,6 +7,7 @@ planned shapes. Between two planned steps the grippers move linearly (position a
 """
 
 import dataclasses
+import time
 
 import numpy as np
 
@@ -131,7 +132,6 @@ def closed_loop(plan, start, target, num_steps, substeps=5, **rod_options):
     ClosedLoop
 
     """
-    import time
     rod = ElasticRod(start, **rod_options)
     trajectory = plan(rod.shape, target, num_steps)
     executed, latencies, k = [rod.shape], [], 0

@@ -10,17 +10,9 @@ import collections
 
 import numpy as np
 from scope_ros.cable_model import CABLE_MODELS, GripperPose
+from scope_ros.shapes import shape_at
 
 SIDES = ('left_gripper', 'right_gripper')
-
-
-def shape_at(trajectory, progress):
-    """Interpolate a trajectory (T, N, d) at a fractional step ``progress`` in [0, T-1]."""
-    last = trajectory.shape[0] - 1
-    progress = float(np.clip(progress, 0.0, last))
-    k = min(int(np.floor(progress)), last - 1)
-    s = progress - k
-    return (1.0 - s) * trajectory[k] + s * trajectory[k + 1]
 
 
 class _Target:

@@ -23,11 +23,6 @@ LEFT_GRIPPER = 'left_gripper'
 RIGHT_GRIPPER = 'right_gripper'
 
 
-def yaw_to_quaternion(yaw):
-    """Return the quaternion of a rotation by ``yaw`` (rad) about z."""
-    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
-
-
 def direction_to_quaternion(direction):
     """
     Return the quaternion turning the x axis onto ``direction`` (2 or 3 components), no roll.
@@ -143,9 +138,8 @@ def gripper_poses(trajectory):
     The left gripper holds node 0 and the right gripper node N-1; each yaw is its end segment's
     direction, pointing from node 0 towards node N-1.
     """
-    positions = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
-    left_yaw, right_yaw = shapes.end_yaws(trajectory)
-    return positions, np.stack([left_yaw, right_yaw], axis=1)
+    positions, directions = gripper_directions(trajectory)
+    return positions, np.arctan2(directions[..., 1], directions[..., 0])
 
 
 def gripper_directions(trajectory):

@@ -248,3 +248,12 @@ def smoothness(trajectory):
 
     """
     return float(np.sum(np.diff(np.asarray(trajectory, dtype=float), axis=0) ** 2))
+
+
+def shape_at(trajectory, progress):
+    """Interpolate a trajectory (T, N, d) at a fractional step ``progress`` in [0, T-1]."""
+    last = trajectory.shape[0] - 1
+    progress = float(np.clip(progress, 0.0, last))
+    k = min(int(np.floor(progress)), last - 1)
+    s = progress - k
+    return (1.0 - s) * trajectory[k] + s * trajectory[k + 1]

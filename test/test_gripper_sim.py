@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from scope_ros import shapes, tasks
-from scope_ros.gripper_sim import MockGripper, shape_at, SIDES
+from scope_ros.gripper_sim import MockGripper, SIDES
+from scope_ros.shapes import shape_at
 
 STEP_NS = 100_000_000
 

@@ -2,6 +2,7 @@
 #   make demo   venv + pinned dependencies + colcon build, then the closed-loop demo
 #   make test   the same set-up, then the whole test suite
 #   make benchmark   the same set-up, then the paper's comparison (BENCH_ARGS=--scaling ...)
+#   make docs        the same set-up, then regenerate docs/ (the demo's figure, benchmark data)
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
@@ -11,7 +12,7 @@ export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 SETUP := source install/setup.bash
 
-.PHONY: setup build demo test benchmark clean
+.PHONY: setup build demo test benchmark docs clean
 
 $(VENV)/.installed: requirements.txt
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +33,12 @@ test: build
 
 benchmark: build
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark $(BENCH_ARGS)
+
+# Everything generated under docs/ (docs/method.md is written by hand).
+docs: build
+	$(SETUP) && install/scope_ros/lib/scope_ros/demo --output-dir output/docs-demo
+	cp output/docs-demo/demo_plan.png docs/demo_plan.png
+	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --scaling --output-dir docs/benchmark
 
 clean:
 	rm -rf build install log output .pytest_cache

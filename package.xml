@@ -12,7 +12,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rmw_fastrtps_cpp</exec_depend>
+  <!-- No middleware is forced on ROS users: the PyPI set-up (requirements.txt) installs Fast DDS. -->
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -25,14 +25,15 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- cvxpy and clarabel have no rosdep keys; they come from requirements.txt (pip). -->
   <exec_depend>python3-cvxpy-pip</exec_depend>
-  <exec_depend>python3-clarabel-pip</exec_depend>
+  <!-- clarabel and threadpoolctl have no rosdep keys checked here: pip installs them from
+       requirements.txt (cvxpy also depends on clarabel). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -23,11 +23,11 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'planner = scope_ros.planner_node:main',
-            'mock_gripper = scope_ros.mock_gripper_node:main',
-            'send_target = scope_ros.send_target:main',
-            'demo = scope_ros.demo:main',
-            'benchmark = scope_ros.benchmark:main',
+            'planner = scope_ros.ros.planner_node:main',
+            'mock_gripper = scope_ros.ros.mock_gripper_node:main',
+            'send_target = scope_ros.tools.send_target:main',
+            'demo = scope_ros.tools.demo:main',
+            'benchmark = scope_ros.tools.benchmark:main',
         ],
     },
 )

@@ -1,18 +1,23 @@
-"""Shared test set-up: DDS kept on this machine, one rclpy Context per test."""
+"""Shared test set-up: one BLAS thread, DDS kept on this machine, one rclpy Context per test."""
 
 import os
 import random
 import threading
 
+from helpers import WAIT
 import pytest
+from threadpoolctl import threadpool_limits
 
+# One BLAS thread, as the executables run (scope_ros/ros/blas.py): the suite shares a loaded
+# machine's cores. The library is already loaded here, so its setting is changed; the
+# environment carries the same to the subprocesses.
+threadpool_limits(limits=1, user_api='blas')
+for _name in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_name, '1')
 # DDS discovery stays on loopback, and the suite gets a domain of its own so that a demo or
 # another suite running on the machine does not talk to the nodes under test.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random().randint(10, 100)))
-
-WAIT = 20.0
-"""Seconds any test waits for a condition before failing (a bound, never a sleep)."""
 
 
 class Ros:
@@ -67,21 +72,3 @@ def ros():
         yield harness
     finally:
         harness.close()
-
-
-class Collector:
-    """Collects messages of one topic; tests wait on a predicate over what has arrived."""
-
-    def __init__(self):
-        self.messages = []
-        self._condition = threading.Condition()
-
-    def __call__(self, msg):
-        with self._condition:
-            self.messages.append(msg)
-            self._condition.notify_all()
-
-    def wait_for(self, predicate=lambda messages: len(messages) > 0, timeout=WAIT):
-        """Wait until ``predicate(messages)`` holds; return whether it did."""
-        with self._condition:
-            return self._condition.wait_for(lambda: predicate(self.messages), timeout)

@@ -1,29 +1,26 @@
 """Planning in space (dimension 3): the core, the angle guide, the nodes and the mock."""
 
-from conftest import Collector
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
+from helpers import at_rest_within, Loop, make_planner
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
-from scope_ros import guides, inextensible, messages, request, scope, shapes, tasks
-from scope_ros.mock_gripper_node import MockGripperNode
-from scope_ros.planner_node import PlannerNode, RELIABLE
-from std_msgs.msg import Header
-from test_closed_loop import at_rest_within
-from test_planner_node import wait_until
+from scope_ros import core
+from scope_ros.core import guides, request, shapes
+from scope_ros.ros import messages
+from scope_ros.ros.mock_gripper_node import MockGripperNode
+from scope_ros.sim import tasks
 
 
 def test_scope_in_space_is_the_interpolation_and_the_refinement_keeps_lengths():
     start, target = tasks.task_3d('QSW->HSW tilted')
     assert np.ptp(target[:, 2]) > 0.05 and shapes.length(target) == pytest.approx(
         shapes.length(start), abs=1e-5)
-    result = scope.ScopePlanner().plan(start, target, 12)
+    result = core.plan(start, target, 12)
     assert result.success and result.trajectory.shape == (12, 20, 3)
-    np.testing.assert_allclose(result.trajectory, guides.linear(start, target, 12), atol=1e-9)
-    refined = inextensible.InextensiblePlanner(scope.ScopePlanner()).plan(
-        start, target, 12, guides.angle(start, target, 12))
+    s = np.linspace(0, 1, 12)[:, None, None]
+    np.testing.assert_allclose(result.trajectory, (1 - s) * start + s * target, rtol=0,
+                               atol=1e-14)
+    refined = core.plan_inextensible(start, target, 12, guide='angle')
     assert refined.success and refined.max_length_error < 1e-3 < result.max_length_error
 
 
@@ -55,24 +52,18 @@ def test_gripper_orientation_follows_the_end_tangent_in_space():
 
 def test_the_planner_and_the_mock_move_a_cable_in_space(ros):
     start, target = tasks.task_3d('QSW->HSW tilted')
-    planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
-        Parameter('step_duration', value=0.05), Parameter('dimension', value=3)]))
+    planner = make_planner(ros, step_duration=0.05, dimension=3)
     ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
         Parameter('dimension', value=3), Parameter('publish_rate', value=100.0),
         Parameter('max_speed', value=2.0)]))
-    node = ros.node('test_3d')
-    current, left = Collector(), Collector()
-    node.create_subscription(Path, 'current_shape', current, qos_profile_sensor_data)
-    node.create_subscription(PoseStamped, 'left_gripper/waypoint', left, RELIABLE)
-    target_pub = node.create_publisher(Path, 'target_shape', RELIABLE)
-    assert wait_until(lambda: planner.current is not None
-                      and target_pub.get_subscription_count() > 0)
-    target_pub.publish(messages.shape_to_path(target, Header(frame_id='world')))
+    loop = Loop(ros, 'test_3d')
+    loop.send(planner, target)
 
     def in_space(paths):
         return at_rest_within(target[:, :2], 1e-3)(paths) and np.allclose(
             messages.path_to_points(paths[-1])[:, 2], target[:, 2], atol=1e-3)
-    assert current.wait_for(in_space), 'the cable did not reach the 3D target'
+    assert loop.current.wait_for(in_space), 'the cable did not reach the 3D target'
+    left = loop.waypoints[0]
     assert left.wait_for(lambda msgs: len(msgs) >= 20)
     plan = planner.plan.trajectory
     ends = plan[:, 1] - plan[:, 0]

@@ -3,22 +3,21 @@
 import collections
 import csv
 
+from helpers import random_shape
 import numpy as np
 import pytest
+from reference import reference_scope
 from scipy.optimize import approx_fprime
-from scope_ros import benchmark, energy, guides, scope, shapes, tasks
-
-
-def random_shape(rng, num_points, segment_length):
-    """Return a random planar chain (N, 2) with every segment ``segment_length`` long."""
-    turns = np.cumsum(rng.normal(0.0, 0.3, num_points - 1)) + rng.uniform(-np.pi, np.pi)
-    steps = segment_length * np.column_stack([np.cos(turns), np.sin(turns)])
-    return np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)]) + rng.normal(0.0, 0.1, 2)
+from scope_ros import baseline, core, rod
+from scope_ros.baseline import energy_method
+from scope_ros.core import guides, shapes, Status
+from scope_ros.sim import tasks
+from scope_ros.tools import benchmark
 
 
 def test_the_rod_energy_gradient_matches_finite_differences():
     start, _ = tasks.task('I->S', 12)
-    model = energy.RodModel.published(tasks.CABLE_LENGTH / 11)
+    model = rod.RodModel.published(tasks.CABLE_LENGTH / 11)
     shape = start + np.random.default_rng(0).normal(0.0, 2e-3, start.shape)
     numeric = approx_fprime(shape.ravel(), lambda x: model.energy(x.reshape(-1, 2))[0], 1e-8)
     analytic = model.energy(shape)[1].ravel()
@@ -28,25 +27,27 @@ def test_the_rod_energy_gradient_matches_finite_differences():
 def test_the_baseline_profiles_keep_segments_at_rest_length_and_end_at_the_target():
     start, target = tasks.task('QSW->HSW', 10)
     l_s = tasks.CABLE_LENGTH / 9
-    profiles = energy.profiles(start, target, l_s)
+    profiles = energy_method.profiles(start, target, l_s)
     np.testing.assert_allclose(shapes.segment_lengths(profiles[:-1]), l_s, rtol=1e-12)
     np.testing.assert_array_equal(profiles[-1], target)
     k = int(np.argmax(np.abs(start[:, 1] - target[:, 1])))
     assert len(profiles) - 1 == abs(int(np.floor((target[k, 1] - start[k, 1]) / (0.2 * l_s))))
-    weights = energy.control_weights(10)
+    weights = energy_method.control_weights(10)
     assert weights[0] == weights[-1] == 1.5e6 and weights[4] == 1.5e6 + 20
 
 
 def test_the_baseline_reaches_the_target_within_its_stopping_tolerance():
     start, target = tasks.task('QSW->HSW', 10)
-    result = energy.plan(start, target)
+    result = baseline.solve(start, target)
     mean, worst = result.final_error
     print(f'energy QSW->HSW N=10: {result.iterations} iterations, {result.solve_time:.2f} s, '
           f'final error mean {1e3 * mean:.2f} mm, max {1e3 * worst:.2f} mm')
-    assert result.converged and mean < energy.STOP_MEAN_ERROR
+    assert result.converged and mean < energy_method.STOP_MEAN_ERROR
     # Not a trivial pass: the start is far from the target.
-    assert shapes.shape_error(start, target)[0] > 20 * energy.STOP_MEAN_ERROR
-    assert result.to_plan_result(7).trajectory.shape == (7, 10, 2)
+    assert shapes.shape_error(start, target)[0] > 20 * energy_method.STOP_MEAN_ERROR
+    planned = baseline.plan(start, target, 7)
+    assert planned.status is Status.CONVERGED and planned.trajectory.shape == (7, 10, 2)
+    np.testing.assert_array_equal(planned.trajectory[-1], result.states[-1])
 
 
 @pytest.mark.parametrize('name', tuple(tasks.TASKS))
@@ -75,11 +76,10 @@ def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances
         if trial % 3 == 2:
             guide = guide * rng.uniform(1.0, 1.4)          # stretched: cones bind
         w_guide = float(rng.choice([0.1, 1.0, 10.0]))
-        planner = scope.ScopePlanner(1.0, w_guide)
-        ours = planner.plan(start, target, t, guide=guide)
-        full = planner.plan(start, target, t, guide=guide, path='full')
-        plain = benchmark.plain_scope(start, target, guide, t, 1.0, w_guide,
-                                      ours.segment_length)
+        planner = core.Planner()
+        ours = planner.plan(start, target, t, guide=guide, w_guide=w_guide)
+        full = planner.plan(start, target, t, guide=guide, w_guide=w_guide, path='full')
+        plain = reference_scope(start, target, guide, 1.0, w_guide, ours.segment_length)
         assert ours.success and full.success and plain is not None, trial
         # Two interior-point answers agree to about sqrt(gap) (see CLARABEL_SETTINGS); an
         # exact shortcut is as close to either as that one is to the optimum.
@@ -97,9 +97,9 @@ def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances
 def test_a_forced_shortcut_that_cannot_certify_fails_instead_of_answering():
     start, target = tasks.task('I->S', 8)
     guide = 1.5 * guides.linear(start, target, 6)
-    result = scope.ScopePlanner(1.0, 10.0).plan(
-        start, target, 6, guide=guide, path='closed_form')
-    assert not result.success and 'exceeds l0' in result.status
+    result = core.plan(start, target, 6, guide=guide, w_guide=10.0, path='closed_form')
+    assert not result.success and result.status is Status.NOT_CERTIFIED
+    assert result.reason.startswith('a segment of ') and 'exceeds l0' in result.reason
 
 
 def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, capsys):
@@ -116,27 +116,28 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
         ('QSW->HSW tilted', method) for method in scope_methods]
     for r in rows:
         assert int(r['N']) == 8 and int(r['T']) == 6
-        assert float(r['median_s']) > 0 and float(r['max_length_error_m']) >= 0
         if r['method'].startswith('SCOPE inextensible'):
             assert float(r['max_length_error_m']) < 1e-3
         elif r['method'].startswith('SCOPE'):
             assert float(r['diff_vs_plain_m']) < 1e-5 and float(r['final_error_max_m']) < 1e-9
-            if r['task'] in benchmark.PAPER:
-                assert r['paper_time_s'] == str(benchmark.PAPER[r['task']][0])
+            # Faithful SCOPE compresses the cable: the table shows it.
+            assert float(r['max_length_error_m']) > 1e-3
     assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()
     with open(tmp_path / 'closed_loop.csv', encoding='utf-8') as stream:
         loops = list(csv.DictReader(stream))
     assert [(r['task'], r['loop']) for r in loops] == [
         (task, loop) for task in ('QSW->HSW', 'U->QSW') for loop in ('open', 'closed')]
     assert all(int(r['replans']) == 3 for r in loops if r['loop'] == 'closed')
-    assert all(float(r['executed_vs_planned_mean_m']) >= 0 for r in rows[:-4])
+    # Executability is measured on the planar tasks: SCOPE's shapes are not the rod's.
+    assert all(float(r['executed_vs_planned_mean_m']) > 1e-3 for r in rows[:-4]
+               if r['method'] == 'SCOPE (linear guide)')
     assert (tmp_path / 'QSW_to_HSW.png').stat().st_size > 10_000
     assert '| QSW->HSW | SCOPE (linear guide) |' in capsys.readouterr().out
 
 
 def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits():
     rng = np.random.default_rng(7)
-    problem = scope.ScopeProblem(9, 8, 2, 1.0, 5.0)
+    problem = core.ScopeProblem(9, 8, 2, 1.0, 5.0)
     for trial in range(4):       # the first assembles the solver, the others update q and b
         start, target = random_shape(rng, 9, 0.05), random_shape(rng, 9, 0.05)
         guide = 1.3 * guides.linear(start, target, 8)
@@ -146,4 +147,5 @@ def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits()
         np.testing.assert_allclose(conic.trajectory, full.trajectory, atol=3e-5)
     limited = problem.solve(start, target, guide, path='conic', max_iter=1)
     assert not limited.success and limited.trajectory is None
-    assert limited.status == 'user_limit (a solver limit, max_iter, was hit)'
+    assert limited.status is Status.ITERATION_LIMIT
+    assert limited.reason == 'a solver limit, max_iter, was hit'

@@ -1,62 +1,36 @@
 """The closed loop in-process: planner + mock gripper + a test node sending a target."""
 
-from conftest import Collector
-from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
+from helpers import at_rest_within, Loop, make_planner, wait_until
 import numpy as np
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data
-from scope_ros import execution, messages, shapes, tasks
-from scope_ros.cable_model import ElasticRod, GripperPose
-from scope_ros.mock_gripper_node import MockGripperNode
-from scope_ros.planner_node import LATCHED, PlannerNode, RELIABLE
-from std_msgs.msg import Header
-from test_planner_node import wait_until
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-
-
-def at_rest_within(target, tolerance):
-    """Predicate: the last two shapes are equal and within ``tolerance`` of ``target``."""
-    def check(paths):
-        if len(paths) < 2:
-            return False
-        last, previous = (messages.path_to_points(p)[:, :2] for p in paths[-2:])
-        return (last.shape == target.shape and np.array_equal(last, previous)
-                and shapes.shape_error(last, target)[1] <= tolerance)
-    return check
+from scope_ros import core
+from scope_ros.core import shapes
+from scope_ros.ros import messages
+from scope_ros.ros.mock_gripper_node import MockGripperNode
+from scope_ros.sim import tasks
+from scope_ros.sim.cable_model import ElasticRod, GripperPose
 
 
 def test_the_mock_gripper_is_driven_to_the_target_along_the_streamed_waypoints(ros):
-    planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
-        Parameter('step_duration', value=0.05)]))
+    planner = make_planner(ros, step_duration=0.05)
     ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
         Parameter('initial_shape', value='QSW'), Parameter('publish_rate', value=100.0),
         Parameter('max_speed', value=2.0)]))
-    node = ros.node('closed_loop_test')
-    current, plans = Collector(), Collector()
-    waypoints = {side: Collector() for side in ('left_gripper', 'right_gripper')}
-    node.create_subscription(Path, 'current_shape', current, qos_profile_sensor_data)
-    node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', plans, LATCHED)
-    for side, collector in waypoints.items():
-        node.create_subscription(PoseStamped, f'{side}/waypoint', collector, RELIABLE)
-    target_pub = node.create_publisher(Path, 'target_shape', RELIABLE)
-
+    loop = Loop(ros, 'closed_loop_test')
     start, target = tasks.task('QSW->HSW')
-    assert current.wait_for()
-    np.testing.assert_allclose(messages.path_to_points(current.messages[-1])[:, :2], start)
-    assert wait_until(lambda: planner.current is not None
-                      and target_pub.get_subscription_count() > 0)
-    target_pub.publish(messages.shape_to_path(target, Header(frame_id='world')))
+    assert loop.current.wait_for()
+    np.testing.assert_array_equal(loop.shape(), start)
+    loop.send(planner, target)
 
-    assert plans.wait_for()
-    plan, _ = messages.trajectory_from_msg(plans.messages[-1])
-    assert current.wait_for(at_rest_within(target, 1e-3)), 'the cable did not reach the target'
-    final = messages.path_to_points(current.messages[-1])[:, :2]
+    assert loop.plans.wait_for()
+    plan, _ = messages.trajectory_from_msg(loop.plans.messages[-1])
+    assert loop.current.wait_for(at_rest_within(target, 1e-3)), 'the cable did not reach it'
+    final = loop.shape()
     print(f'final shape error (mean, max) m: {shapes.shape_error(final, target)}')
     # The plan ends where the cable ended: the mock took the planned shapes, not a shortcut.
-    np.testing.assert_allclose(final, plan[-1], atol=1e-9)
+    np.testing.assert_allclose(final, plan[-1], rtol=0, atol=1e-12)
 
-    for j, (side, collector) in enumerate(waypoints.items()):
+    for j, collector in enumerate(loop.waypoints):
         assert collector.wait_for(lambda msgs: len(msgs) >= len(plan))
         received = np.array([[m.pose.position.x, m.pose.position.y]
                              for m in collector.messages])
@@ -78,33 +52,54 @@ def rod_made_shapes(num_points=20):
     return start, rod.shape
 
 
-def test_closed_loop_replanning_drives_the_elastic_rod_to_a_reachable_target(ros):
+def test_closed_loop_replans_stream_from_where_a_held_back_gripper_is(ros):
     start, target = rod_made_shapes()
-    planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
-        Parameter('step_duration', value=0.1), Parameter('replan_rate', value=20.0)]))
+    step = 0.1
+    nominal = core.plan(start, target, 20).trajectory
+    speeds = np.linalg.norm(np.diff(nominal[:, [0, -1]], axis=0), axis=-1) / step
+    # The disturbance: the grippers can go at a third of the speed the plan asks for, so they
+    # fall behind it and the closed loop replans from where they are.
+    max_speed = speeds.max() / 3.0
+    planner = make_planner(ros, step_duration=step, replan_rate=20.0)
     ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
         Parameter('cable_model', value='elastic_rod'),
         Parameter('initial_points', value=start.ravel().tolist()),
-        Parameter('publish_rate', value=50.0), Parameter('max_speed', value=1.0)]))
-    node = ros.node('closed_loop_rod_test')
-    current, plans = Collector(), Collector()
-    node.create_subscription(Path, 'current_shape', current, qos_profile_sensor_data)
-    node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', plans, LATCHED)
-    target_pub = node.create_publisher(Path, 'target_shape', RELIABLE)
-    assert wait_until(lambda: planner.current is not None
-                      and target_pub.get_subscription_count() > 0)
-    target_pub.publish(messages.shape_to_path(target, Header(frame_id='world')))
-    assert plans.wait_for()
-    first_plan, _ = messages.trajectory_from_msg(plans.messages[0])
-    # Done: the last stream has ended, and the rod has had time to settle after it.
-    assert wait_until(lambda: planner.plans == 1 and planner._stream is None)
-    seen = len(current.messages)
-    assert current.wait_for(lambda msgs: len(msgs) >= seen + 5)
-    closed = shapes.shape_error(messages.path_to_points(current.messages[-1])[:, :2], target)
-    opened = execution.execute(first_plan, target)
-    print(f'rod target, mean node error: closed loop {1e3 * closed[0]:.2f} mm '
-          f'({planner.replans} replans, last {1e3 * planner.replan_latency:.2f} ms), '
-          f'open loop {1e3 * opened.final_mean:.2f} mm')
-    assert planner.replans >= 5
+        Parameter('publish_rate', value=50.0), Parameter('max_speed', value=max_speed)]))
+    loop = Loop(ros, 'closed_loop_rod_test')
+    loop.send(planner, target)
+    assert loop.plans.wait_for()
+    assert wait_until(lambda: planner.plans == 1 and not planner.streaming, timeout=60.0)
+
+    def grippers_arrived(paths):
+        ends = messages.path_to_points(paths[-1])[[0, -1], :2]
+        return np.allclose(ends, target[[0, -1]], rtol=0, atol=1e-9)
+    assert loop.current.wait_for(grippers_arrived, timeout=60.0), 'the grippers never arrived'
+    # The rod settles in the update that brings the grippers there; a few more to be sure.
+    seen = len(loop.current.messages)
+    assert loop.current.wait_for(lambda msgs: len(msgs) >= seen + 5)
+    closed = shapes.shape_error(loop.shape(), target)
+    plans = [messages.trajectory_from_msg(msg) for msg in loop.plans.messages]
+    stamps = [messages.time_nanoseconds(msg.header.stamp) for msg in loop.plans.messages]
+    step_ns = int(step * 1e9)
+
+    # Every waypoint is its slot's gripper pose in one of the plans published (slot arithmetic),
+    # and the later ones come from replans: they are where the held-back grippers were sent.
+    from_replans = 0
+    right = loop.waypoints[1].messages
+    assert len(right) >= 20
+    for msg in right:
+        due = messages.time_nanoseconds(msg.header.stamp)
+        position = np.array([msg.pose.position.x, msg.pose.position.y])
+        matches = [k for k, ((trajectory, _), stamp) in enumerate(zip(plans, stamps))
+                   if (due - stamp) % step_ns == 0 and 0 <= (due - stamp) // step_ns
+                   < len(trajectory) and np.allclose(trajectory[(due - stamp) // step_ns, -1],
+                                                     position, rtol=0, atol=1e-12)]
+        assert matches, f'waypoint due at {due} is in no published plan'
+        k = (due - stamps[0]) // step_ns
+        from_replans += bool(np.linalg.norm(nominal[k, -1] - position) > 5e-3)
+    print(f'held-back grippers: closed loop ends {1e3 * closed[0]:.2f} mm (mean) from the '
+          f'target after {planner.replans} replans; {from_replans} of {len(right)} waypoints '
+          'were more than 5 mm from the first plan')
+    assert planner.replans >= 5 and len(plans) == planner.replans + 1
+    assert from_replans >= 5
     assert closed[0] <= 5e-3
-    assert opened.final_mean >= closed[0] - 1e-4

@@ -1,11 +1,12 @@
 """The core library without ROS: shapes, benchmark tasks, requests, the SCOPE problem."""
 
-import cvxpy as cp
 import numpy as np
 import pytest
-
-from scope_ros import request, scope, shapes, tasks
-from scope_ros.shapes import ShapeError
+from reference import unconstrained_minimiser
+from scope_ros import core
+from scope_ros.core import PlanningError, request, shapes, Status
+from scope_ros.core.shapes import ShapeError
+from scope_ros.sim import tasks
 
 
 def test_resample_keeps_ends_and_spaces_nodes_at_equal_arc_length():
@@ -91,34 +92,21 @@ def test_prepare_refuses_a_target_in_another_frame():
     request.prepare(start, target, 20, 0.01, start_frame='world', target_frame='')
 
 
-# --- SCOPE against independent checks (scope-method.md sections 1-4) -------------------------
-
-def unconstrained_minimiser(start, target, guide, w_smooth, w_guide):
-    """Solve SCOPE without its cones: per node, a tridiagonal system in t (scope-method.md 1)."""
-    T, N, _ = guide.shape
-    out = np.empty_like(guide)
-    out[0], out[-1] = start, target
-    laplacian = 2.0 * np.eye(T - 2) - np.eye(T - 2, k=1) - np.eye(T - 2, k=-1)
-    for i in range(N):
-        weight = w_guide if 0 < i < N - 1 else 0.0
-        matrix = w_smooth * laplacian + weight * np.eye(T - 2)
-        rhs = weight * guide[1:-1, i].copy()
-        rhs[0] += w_smooth * start[i]
-        rhs[-1] += w_smooth * target[i]
-        out[1:-1, i] = np.linalg.solve(matrix, rhs)
-    return out
-
+# --- SCOPE against independent checks (docs/method.md, sections 3 and 4) ------------------
 
 @pytest.mark.parametrize('name', tuple(tasks.TASKS))
 def test_with_the_linear_guide_the_optimum_is_the_linear_interpolation(name):
     start, target = tasks.task(name)
-    result = scope.ScopePlanner(w_smooth=1.0, w_guide=0.1).plan(start, target, 20)
-    assert result.success, result.status
-    interpolation = shapes.linear_interpolation(start, target, 20)
-    np.testing.assert_allclose(result.trajectory, interpolation, atol=1e-4)
+    result = core.plan(start, target, 20, w_smooth=1.0, w_guide=0.1)
+    assert result.success and result.status is Status.OPTIMAL, result.reason
+    s = np.linspace(0.0, 1.0, 20)[:, None, None]
+    interpolation = (1.0 - s) * start + s * target
+    # The closed form is exact: only rounding separates it from the interpolation.
+    np.testing.assert_allclose(result.trajectory, interpolation, rtol=0, atol=1e-14)
     # The paper's 'max error' of faithful SCOPE is that interpolation's compression.
-    assert result.max_length_error == pytest.approx(
-        shapes.length_error(interpolation, shapes.length(start)).max(), abs=1e-4)
+    lengths = np.linalg.norm(np.diff(interpolation, axis=1), axis=-1).sum(axis=1)
+    compression = np.abs(lengths - np.linalg.norm(np.diff(start, axis=0), axis=-1).sum())
+    assert result.max_length_error == pytest.approx(compression.max(), rel=0, abs=1e-14)
 
 
 def test_a_feasible_guide_gives_the_unconstrained_minimiser():
@@ -127,20 +115,21 @@ def test_a_feasible_guide_gives_the_unconstrained_minimiser():
     guide = shapes.linear_interpolation(start, target, 12) + rng.normal(0, 5e-3, (12, 20, 2))
     # A generous l0 keeps every cone inactive: the optimum is then the unconstrained minimiser.
     l0 = 2.0 * tasks.CABLE_LENGTH / 19
-    result = scope.ScopePlanner(w_smooth=1.0, w_guide=2.0).plan(
-        start, target, 12, guide=guide, segment_length=l0)
-    assert result.success
+    result = core.plan(start, target, 12, guide=guide, w_smooth=1.0, w_guide=2.0,
+                       segment_length=l0)
+    assert result.success and result.solve_path == 'closed_form' and result.gap == 0.0
     expected = unconstrained_minimiser(start, target, guide, 1.0, 2.0)
     assert shapes.segment_lengths(expected).max() < l0
-    np.testing.assert_allclose(result.trajectory, expected, atol=1e-5)
+    # Two direct solves of the same linear systems: they differ by rounding only.
+    np.testing.assert_allclose(result.trajectory, expected, rtol=0, atol=1e-12)
 
 
 def test_an_infeasible_guide_activates_the_cones_and_the_solution_respects_them():
     start, target = tasks.task('I->S')
     guide = shapes.linear_interpolation(start, target, 10)
     guide[1:-1] *= 1.6            # stretched far beyond the cable's length
-    result = scope.ScopePlanner(w_smooth=1.0, w_guide=10.0).plan(start, target, 10, guide=guide)
-    assert result.success
+    result = core.plan(start, target, 10, guide=guide, w_smooth=1.0, w_guide=10.0)
+    assert result.success and result.solve_path in ('end_cones', 'conic')
     unconstrained = unconstrained_minimiser(start, target, guide, 1.0, 10.0)
     l0 = result.segment_length
     assert shapes.segment_lengths(unconstrained).max() > 1.2 * l0   # the cones must bind
@@ -150,36 +139,35 @@ def test_an_infeasible_guide_activates_the_cones_and_the_solution_respects_them(
     assert np.abs(result.trajectory - unconstrained).max() > 0.05
 
 
-def test_the_problem_is_dpp_and_a_second_solve_does_not_recompile():
-    planner = scope.ScopePlanner()
+def test_the_models_are_dpp_and_a_second_solve_does_not_recompile():
+    planner = core.Planner()
     problem = planner.problem(20, 20, 2)
-    assert problem.problem.is_dpp() and problem.end_problem.is_dpp()
+    assert problem.path('full').problem.is_dpp() and problem.path('end_cones').problem.is_dpp()
     first = planner.plan(*tasks.task('QSW->HSW'), 20, path='full')
-    program = problem.problem._cache.param_prog
-    assert program is not None and first.compiled and first.solve_path == 'full'
+    assert first.success and first.compiled and first.solve_path == 'full'
     second = planner.plan(*tasks.task('U->QSW'), 20, path='full')
-    assert not second.compiled
-    assert problem.problem._cache.param_prog is program
+    assert second.success and not second.compiled
     assert planner.compilations == 1
-    np.testing.assert_allclose(second.trajectory[-1], tasks.task('U->QSW')[1], atol=1e-9)
-    planner.w_guide = 0.5                # other weights: one new problem, then reused again
-    planner.plan(*tasks.task('QSW->HSW'), 20, path='full')
-    planner.plan(*tasks.task('QSW->L'), 20, path='full')
+    np.testing.assert_array_equal(second.trajectory[-1], tasks.task('U->QSW')[1])
+    # Other weights: one new problem, then reused again.
+    planner.plan(*tasks.task('QSW->HSW'), 20, w_guide=0.5, path='full')
+    assert not planner.plan(*tasks.task('QSW->L'), 20, w_guide=0.5, path='full').compiled
     assert planner.compilations == 2
 
 
 def test_anything_but_optimal_is_a_failure_with_its_reason():
     start, target = tasks.task('QSW->L')
-    result = scope.ScopePlanner().plan(start, target, 20, path='full', max_iter=1)
+    result = core.plan(start, target, 20, path='full', max_iter=1)
     assert not result.success and result.trajectory is None
-    assert result.status != cp.OPTIMAL and 'limit' in result.status
-    with pytest.raises(scope.PlanningError, match='SCOPE plan failed'):
+    assert result.status is Status.ITERATION_LIMIT and not result.status.success
+    assert result.reason == 'a solver limit, max_iter, was hit'
+    with pytest.raises(PlanningError, match=r'plan failed \(iteration_limit\): a solver limit'):
         result.raise_for_status()
 
 
 def test_bad_problem_data_is_refused_with_shapes_in_the_message():
     start, target = tasks.task('QSW->HSW')
-    problem = scope.ScopeProblem(20, 10)
+    problem = core.ScopeProblem(20, 10)
     with pytest.raises(ValueError, match=r'target of shape \(19, 2\) does not match \(20, 2\)'):
         problem.solve(start, target[:-1])
     with pytest.raises(ValueError, match='longer than the segment length bound'):

@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
-from scope_ros import energy, execution, scope, shapes, tasks
-from scope_ros.cable_model import ElasticRod, GripperPose
-from scope_ros.gripper_sim import MockGripper, SIDES
+from scope_ros import baseline, core
+from scope_ros.core import shapes
+from scope_ros.sim import execution, tasks
+from scope_ros.sim.cable_model import ElasticRod, GripperPose
+from scope_ros.sim.gripper_sim import MockGripper, SIDES
 
 
 def straight(num_points=10, length=0.7):
@@ -57,8 +59,8 @@ def test_the_mock_gripper_drives_the_rod_with_its_yaw():
 
 def test_executability_tells_a_rods_own_plan_from_scopes():
     start, target = tasks.task('QSW->HSW', 10)
-    rod_plan = energy.plan(start, target).trajectory(8)
-    scope_plan = scope.ScopePlanner().plan(start, target, 8).trajectory
+    rod_plan = baseline.plan(start, target, 8).trajectory
+    scope_plan = core.plan(start, target, 8).trajectory
     own = execution.execute(rod_plan, target)
     other = execution.execute(scope_plan, target)
     print(f'executed vs planned, mean: baseline {1e3 * own.planned_mean:.2f} mm, '

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-
-from scope_ros import shapes, tasks
-from scope_ros.gripper_sim import MockGripper, SIDES
-from scope_ros.shapes import shape_at
+from scope_ros.core import shapes
+from scope_ros.core.shapes import shape_at
+from scope_ros.sim import tasks
+from scope_ros.sim.gripper_sim import MockGripper, SIDES
 
 STEP_NS = 100_000_000
 
@@ -48,8 +48,12 @@ def test_grippers_move_at_their_bounded_speed_and_the_cable_keeps_pace():
     sim.advance(1.0)
     moved = np.linalg.norm(sim.poses[SIDES[1]].position - before)
     assert moved == pytest.approx(0.01)
-    assert 0.0 < sim.progress < 1.0
-    np.testing.assert_allclose(sim.shape, shape_at(trajectory, sim.progress))
+    # Each gripper covered 1 cm of its way to step 1; the cable keeps pace with the slower.
+    ways = np.linalg.norm(trajectory[1, [0, -1]] - trajectory[0, [0, -1]], axis=1)
+    fraction = 0.01 / ways.max()
+    assert 0.0 < fraction < 1.0 and sim.progress == pytest.approx(fraction, rel=1e-12)
+    np.testing.assert_allclose(sim.shape, (1 - fraction) * trajectory[0]
+                               + fraction * trajectory[1], rtol=0, atol=1e-12)
 
 
 def test_waypoints_wait_for_their_plan_and_stale_ones_are_dropped():

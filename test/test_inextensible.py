@@ -2,17 +2,17 @@
 
 import numpy as np
 import pytest
-from scope_ros import guides, inextensible, scope, shapes, tasks
+from scope_ros import core
+from scope_ros.core import guides, inextensible, shapes, Status
+from scope_ros.sim import tasks
 
 
 @pytest.mark.parametrize('name', tuple(tasks.TASKS))
 def test_the_refinement_makes_every_segment_its_length(name):
     start, target = tasks.task(name)
-    guide = guides.angle(start, target, 20)
-    planner = inextensible.InextensiblePlanner(scope.ScopePlanner())
-    result = planner.plan(start, target, 20, guide)
-    faithful = scope.ScopePlanner().plan(start, target, 20, guide=guide)
-    assert result.success, result.status
+    result = core.plan_inextensible(start, target, 20, guide='angle')
+    faithful = core.plan(start, target, 20, guide='angle')
+    assert result.success and result.status is Status.CONVERGED, result.reason
     rest = shapes.length(start) / 19
     lengths = shapes.segment_lengths(result.trajectory[1:-1])
     assert np.abs(lengths - rest).max() <= inextensible.SEGMENT_TOLERANCE
@@ -27,20 +27,17 @@ def test_the_refinement_makes_every_segment_its_length(name):
 
 def test_the_dense_schur_step_equals_the_sparse_kkt_step(monkeypatch):
     start, target = tasks.task('U->QSW', 12)
-    guide = guides.linear(start, target, 9)
-    dense = inextensible.InextensiblePlanner(scope.ScopePlanner()).plan(
-        start, target, 9, guide)
+    dense = core.Planner().plan_inextensible(start, target, 9)
     monkeypatch.setattr(inextensible, 'DENSE_SCHUR_LIMIT', 0)
-    sparse = inextensible.InextensiblePlanner(scope.ScopePlanner()).plan(
-        start, target, 9, guide)
+    sparse = core.Planner().plan_inextensible(start, target, 9)
     assert dense.success and sparse.success
     np.testing.assert_allclose(dense.trajectory, sparse.trajectory, atol=1e-10)
 
 
 def test_a_refinement_that_cannot_converge_is_a_failure():
     start, target = tasks.task('I->S')
-    problem = inextensible.InextensibleProblem(20, 20, 2, 1.0, 0.1)
-    first = scope.ScopePlanner().plan(start, target, 20)
+    problem = inextensible.InextensibleProblem((20, 20, 2), 1.0, 0.1)
+    first = core.plan(start, target, 20)
     _, iterations, converged = problem.refine(first.trajectory, guides.linear(start, target, 20),
                                               shapes.length(start) / 19, max_iterations=2)
     assert not converged and iterations == 2

@@ -11,13 +11,14 @@ import subprocess
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from ament_index_python.packages import PackageNotFoundError
-from conftest import Collector, WAIT
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import Collector, WAIT
 from nav_msgs.msg import Path
 import numpy as np
 import pytest
-from scope_ros import messages, tasks
-from scope_ros.planner_node import LATCHED, RELIABLE
+from scope_ros.ros import interface, messages
+from scope_ros.ros.interface import LATCHED, RELIABLE
+from scope_ros.sim import tasks
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -55,15 +56,16 @@ def test_the_installed_planner_comes_up_and_plans_a_target_from_send_target(ros,
     try:
         node = ros.node('installed_test')
         plans, diagnostics = Collector(), Collector()
-        node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', plans, LATCHED)
-        node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics, RELIABLE)
+        node.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY, plans,
+                                 LATCHED)
+        node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics, RELIABLE)
         start, target = tasks.task('QSW->HSW')
-        current_pub = node.create_publisher(Path, 'current_shape', RELIABLE)
+        current_pub = node.create_publisher(Path, interface.CURRENT_SHAPE, RELIABLE)
         path = messages.shape_to_path(start, Header(frame_id='world'))
         # Stand in for a robot's perception: the current shape at 20 Hz.
         node.create_timer(0.05, lambda: current_pub.publish(path))
         assert diagnostics.wait_for(lambda arrays: any(
-            s.name == 'scope_planner: state' and s.message == 'ready'
+            s.name == interface.STATE_STATUS and s.message == 'ready'
             for a in arrays for s in a.status)), 'the planner never had a current shape'
         sent = subprocess.run(
             [os.path.join(lib, 'send_target'), '--shape', 'HSW', '--timeout', str(WAIT)],
@@ -72,7 +74,7 @@ def test_the_installed_planner_comes_up_and_plans_a_target_from_send_target(ros,
         assert 'send_target: planned (' in sent.stdout
         assert plans.wait_for()
         trajectory, _ = messages.trajectory_from_msg(plans.messages[-1])
-        np.testing.assert_allclose(trajectory[-1], target, atol=1e-5)
+        np.testing.assert_array_equal(trajectory[-1], target)
     finally:
         planner.send_signal(signal.SIGINT)
         output, _ = planner.communicate(timeout=WAIT)

@@ -3,17 +3,17 @@
 import os
 import threading
 
-from conftest import Collector, WAIT
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from nav_msgs.msg import Path
+from diagnostic_msgs.msg import DiagnosticStatus
+from helpers import Client, Collector, make_planner, status_values, WAIT
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.parameter import Parameter
-from scope_ros import guides, messages, planner_node, scope, tasks
-from scope_ros.planner_node import LATCHED, PlannerNode, RELIABLE
-from std_msgs.msg import Header
+from scope_ros import core
+from scope_ros.ros import interface, messages, planner_node
+from scope_ros.ros.interface import LATCHED
+from scope_ros.ros.planner_node import PlannerNode
+from scope_ros.sim import tasks
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 import yaml
@@ -21,71 +21,19 @@ import yaml
 CONFIG = os.path.join(os.path.dirname(__file__), '..', 'config', 'planner.yaml')
 
 
-def wait_until(predicate, timeout=WAIT):
-    """Wait for a condition another thread makes true, checking it as events come in."""
-    event = threading.Event()
-    while not predicate():
-        if event.wait(0.01) or timeout <= 0:
-            return predicate()
-        timeout -= 0.01
-    return True
-
-
-class Client:
-    """A test node that publishes shapes and collects what the planner publishes."""
-
-    def __init__(self, ros):
-        self.node = ros.node('planner_test_client')
-        self.current_pub = self.node.create_publisher(Path, 'current_shape', RELIABLE)
-        self.target_pub = self.node.create_publisher(Path, 'target_shape', RELIABLE)
-        self.diagnostics = Collector()
-        self.trajectories = Collector()
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics,
-                                      RELIABLE)
-        self.node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory',
-                                      self.trajectories, LATCHED)
-
-    def statuses(self, name='scope_planner: plan'):
-        return [s for array in self.diagnostics.messages for s in array.status
-                if s.name == name]
-
-    def set_current(self, planner, current, frame='world'):
-        """Publish the current shape until the planner has it."""
-        assert wait_until(lambda: self.current_pub.get_subscription_count() > 0)
-        path = messages.shape_to_path(np.asarray(current), Header(frame_id=frame))
-        planner.current = None
-        assert wait_until(lambda: self.current_pub.publish(path) or planner.current)
-
-    def publish_target(self, target, frame='world'):
-        """Publish a target (points (M, 2) or (M, 3)) once; return the status count before."""
-        assert wait_until(lambda: self.target_pub.get_subscription_count() > 0)
-        count = len(self.statuses())
-        self.target_pub.publish(
-            messages.shape_to_path(np.asarray(target), Header(frame_id=frame)))
-        return count
-
-    def send(self, planner, current=None, target=None, frame='world', target_frame=None):
-        """Publish the current shape (if given), then the target; return its outcome."""
-        if current is not None:
-            self.set_current(planner, current, frame)
-        count = self.publish_target(target, frame if target_frame is None else target_frame)
-        assert self.diagnostics.wait_for(
-            lambda _: len(self.statuses()) > count), 'no outcome on /diagnostics'
-        return self.statuses()[count]
-
-
 @pytest.fixture
 def planner(ros):
-    return ros.add(PlannerNode(context=ros.context, parameter_overrides=[
-        Parameter('step_duration', value=0.01)]))
+    return make_planner(ros)
 
 
 def test_parameters_are_declared_with_descriptions_and_ranges(ros, planner):
     for spec in planner_node.PARAMETERS:
-        descriptor = planner.describe_parameter(spec.name)
-        assert descriptor.description == spec.description
-    assert planner.describe_parameter('num_points').integer_range[0].from_value == 3
-    assert planner.describe_parameter('w_smooth').floating_point_range[0].from_value > 0.0
+        assert len(planner.describe_parameter(spec.name).description) > 20, spec.name
+    num_points = planner.describe_parameter('num_points').integer_range[0]
+    assert (num_points.from_value, num_points.to_value) == (3, 500)
+    w_smooth = planner.describe_parameter('w_smooth').floating_point_range[0]
+    assert (w_smooth.from_value, w_smooth.to_value) == (1e-6, 1e6)
+    assert planner.describe_parameter('guide').additional_constraints == 'one of: linear, angle'
 
 
 def test_config_file_holds_the_declared_defaults():
@@ -138,18 +86,24 @@ def test_a_plan_goes_out_on_every_topic_and_reaches_a_late_subscriber(ros, plann
     start, target = tasks.task('U->QSW')
     status = client.send(planner, start, target, frame='table')
     assert status.level == DiagnosticStatus.OK, status.message
-    values = {kv.key: kv.value for kv in status.values}
+    values = status_values(status)
     assert values['status'] == 'optimal'
-    assert float(values['max_length_error_m']) == pytest.approx(
-        planner.plan.max_length_error, abs=1e-6)
+    # The published figure is the plan's own compression, measured independently here.
+    start_length = np.linalg.norm(np.diff(start, axis=0), axis=1).sum()
+    interpolation = np.linspace(0, 1, 20)[:, None, None] * (target - start) + start
+    compression = np.abs(np.linalg.norm(np.diff(interpolation, axis=1), axis=-1).sum(axis=1)
+                         - start_length).max()
+    assert float(values['max_length_error_m']) == pytest.approx(compression, abs=1e-6)
 
     late = Collector()
     grippers = Collector()
     markers = Collector()
     node = ros.node('late_subscriber')
-    node.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', late, LATCHED)
-    node.create_subscription(MultiDOFJointTrajectory, 'gripper_trajectory', grippers, LATCHED)
-    node.create_subscription(MarkerArray, 'planned_shapes', markers, LATCHED)
+    node.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY, late,
+                             LATCHED)
+    node.create_subscription(MultiDOFJointTrajectory, interface.GRIPPER_TRAJECTORY, grippers,
+                             LATCHED)
+    node.create_subscription(MarkerArray, interface.PLANNED_SHAPES, markers, LATCHED)
     assert late.wait_for() and grippers.wait_for() and markers.wait_for()
 
     msg = late.messages[-1]
@@ -157,8 +111,8 @@ def test_a_plan_goes_out_on_every_topic_and_reaches_a_late_subscriber(ros, plann
     assert msg.joint_names == [f'node_{i}' for i in range(20)]
     trajectory, times = messages.trajectory_from_msg(msg)
     np.testing.assert_allclose(times, 0.01 * np.arange(20))
-    np.testing.assert_allclose(trajectory[0], start, atol=1e-5)  # resampled
-    np.testing.assert_allclose(trajectory[-1], target, atol=1e-5)
+    np.testing.assert_array_equal(trajectory[0], start)      # N points: taken as the nodes
+    np.testing.assert_array_equal(trajectory[-1], target)
     gripper = grippers.messages[-1]
     assert gripper.joint_names == ['left_gripper', 'right_gripper']
     ends = [[p.transforms[0].translation.x, p.transforms[1].translation.y]
@@ -210,40 +164,38 @@ def test_a_bad_request_gets_its_error_status_and_no_plan(
 
 def test_the_state_diagnostic_says_whether_the_planner_can_plan(ros, planner):
     client = Client(ros)
-    assert client.diagnostics.wait_for(lambda _: client.statuses('scope_planner: state'))
-    waiting = client.statuses('scope_planner: state')[-1]
+    assert client.diagnostics.wait_for(lambda _: client.statuses(interface.STATE_STATUS))
+    waiting = client.statuses(interface.STATE_STATUS)[-1]
     assert waiting.level == DiagnosticStatus.WARN
     assert waiting.message == 'waiting for current_shape'
     start, target = tasks.task('I->S')
     assert client.send(planner, start, target).level == DiagnosticStatus.OK
-    assert client.diagnostics.wait_for(lambda _: client.statuses('scope_planner: state')[-1]
+    assert client.diagnostics.wait_for(lambda _: client.statuses(interface.STATE_STATUS)[-1]
                                        .message == 'ready')
-    values = {kv.key: kv.value for kv in client.statuses('scope_planner: state')[-1].values}
+    values = status_values(client.statuses(interface.STATE_STATUS)[-1])
     assert values['plans'] == '1' and values['current_shape_points'] == '20'
 
 
 @pytest.mark.parametrize('method, guide', [('scope', 'angle'), ('energy', 'linear'),
                                            ('scope_inextensible', 'linear')])
 def test_the_guide_and_the_method_are_selectable(ros, method, guide):
-    planner = ros.add(PlannerNode(context=ros.context, parameter_overrides=[
-        Parameter('step_duration', value=0.01), Parameter('num_points', value=10),
-        Parameter('method', value=method), Parameter('guide', value=guide)]))
+    planner = make_planner(ros, num_points=10, method=method, guide=guide)
     client = Client(ros)
     start, target = tasks.task('QSW->HSW', 10)
     status = client.send(planner, start, target)
-    values = {kv.key: kv.value for kv in status.values}
+    values = status_values(status)
     assert status.level == DiagnosticStatus.OK, status.message
     assert values['method'] == method
     assert values['solve_path'].startswith(
         {'energy': 'energy', 'scope': 'closed_form'}.get(method, 'closed_form+inextensible'))
     if method == 'scope':
         # The node's plan is the core's with this guide, and not the one with the other.
-        plans = {name: scope.ScopePlanner().plan(start, target, 20, guide=make(
-            start, target, 20)).trajectory for name, make in guides.GUIDES.items()}
-        np.testing.assert_allclose(planner.plan.trajectory, plans[guide], atol=1e-5)
+        plans = {name: core.plan(start, target, 20, guide=name).trajectory
+                 for name in ('linear', 'angle')}
+        np.testing.assert_allclose(planner.plan.trajectory, plans[guide], rtol=0, atol=1e-12)
         assert np.abs(planner.plan.trajectory - plans['linear']).max() > 1e-3
     elif method == 'energy':
         assert np.abs(planner.plan.trajectory[-1] - target).mean() < 5e-3
     else:
-        assert planner.plan.max_length_error < 1e-3 < float(scope.ScopePlanner().plan(
-            start, target, 20).max_length_error)
+        assert planner.plan.max_length_error < 1e-3 < core.plan(
+            start, target, 20).max_length_error

@@ -2,21 +2,18 @@
 
 import collections
 
-from conftest import Collector, WAIT
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from helpers import Client, Collector, GatedSolver, make_planner, status_values, WAIT
+from helpers import wait_until
 from hypothesis import given, HealthCheck, settings, strategies as st
 import numpy as np
 from rclpy.parameter import Parameter
-from scope_ros import guides, messages, scope, shapes, tasks
-from scope_ros.planner_node import PlannerNode, RELIABLE
-from test_planner_node import Client, wait_until
-
-
-def make_planner(ros, **overrides):
-    overrides.setdefault('step_duration', 0.01)
-    return ros.add(PlannerNode(context=ros.context, parameter_overrides=[
-        Parameter(name, value=value) for name, value in overrides.items()]))
+from scope_ros import core
+from scope_ros.core import shapes
+from scope_ros.ros import interface, messages
+from scope_ros.ros.interface import RELIABLE
+from scope_ros.sim import tasks
 
 
 def test_a_target_in_another_frame_is_refused(ros):
@@ -43,7 +40,8 @@ def test_a_new_target_preempts_the_streaming_plan(ros):
     planner = make_planner(ros, step_duration=0.1)
     client = Client(ros)
     left = Collector()
-    client.node.create_subscription(PoseStamped, 'left_gripper/waypoint', left, RELIABLE)
+    client.node.create_subscription(PoseStamped, interface.waypoint_topic('left_gripper'), left,
+                                    RELIABLE)
     start, first_target = tasks.task('QSW->HSW')
     assert client.send(planner, start, first_target).level == DiagnosticStatus.OK
     assert client.trajectories.wait_for()
@@ -76,15 +74,17 @@ def test_a_solver_time_limit_hit_is_a_failure_and_nothing_is_published(ros):
     start, target = tasks.task('I->S')
     status = client.send(planner, start, target)
     assert status.level == DiagnosticStatus.ERROR
-    assert status.message.startswith('solver failed: user_limit (a solver limit, time_limit')
+    assert status.message == 'solver failed: time_limit: a solver limit, time_limit, was hit'
+    values = status_values(status)
+    assert values['status'] == 'time_limit'
     # The limit ends the plan: auto does not start the conic fallback with a fresh budget.
-    assert {kv.key: kv.value for kv in status.values}['solve_path'] == 'end_cones'
+    assert values['solve_path'] == 'end_cones'
     assert planner.plan is None and client.trajectories.messages == []
     planner.set_parameters([Parameter('solver_time_limit', value=0.0)])
     status = client.send(planner, None, target)
     assert status.level == DiagnosticStatus.OK
     # The same request, solved: it needs Clarabel (the closed form does not certify).
-    assert {kv.key: kv.value for kv in status.values}['solve_path'] in ('end_cones', 'conic')
+    assert status_values(status)['solve_path'] in ('end_cones', 'conic')
 
 
 def test_parameter_changes_apply_to_the_next_plan_and_compile_once(ros):
@@ -92,33 +92,47 @@ def test_parameter_changes_apply_to_the_next_plan_and_compile_once(ros):
     client = Client(ros)
     start, target = tasks.task('U->QSW')
     assert client.send(planner, start, target).level == DiagnosticStatus.OK
-    assert planner.scope.compilations == 1
+    compilations = planner.solver.planner
+    assert compilations.compilations == 1
     refused = planner.set_parameters([Parameter('num_steps', value=1)])[0]
     assert not refused.successful and planner.param('num_steps') == 20
     assert planner.set_parameters([Parameter('num_steps', value=9)])[0].successful
     for _ in range(3):
         assert client.send(planner, None, target).level == DiagnosticStatus.OK
         assert planner.plan.trajectory.shape[0] == 9
-    assert planner.scope.compilations == 2
+    assert compilations.compilations == 2
     planner.set_parameters([Parameter('w_guide', value=0.5)])
     client.send(planner, None, target)
     client.send(planner, None, target)
-    assert planner.scope.compilations == 3
+    assert compilations.compilations == 3
 
 
-def test_a_long_solve_does_not_hold_up_the_other_callbacks(ros):
-    planner = make_planner(ros, method='energy')
+def held_first_target(ros):
+    """Return (solver, planner, client, target, status count) with target 1 held solving."""
+    solver = GatedSolver()
+    planner = make_planner(ros, solver)
     client = Client(ros)
     start, target = tasks.task('QSW->HSW')
     client.set_current(planner, start)
-    slow = client.publish_target(target)                  # about a second of baseline
+    count = client.publish_target(target)
+    assert solver.held.wait_for()                        # the solver thread is busy with it
+    return solver, planner, client, target, count
+
+
+def test_a_long_solve_does_not_hold_up_the_other_callbacks(ros):
+    solver, planner, client, target, slow = held_first_target(ros)
     bad = target.copy()
     bad[3, 0] = np.nan
     client.publish_target(bad)
-    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= slow + 2)
-    first, second = client.statuses()[slow:slow + 2]
+    # The refusal comes while the first target is still being solved.
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= slow + 1)
+    first = client.statuses()[slow]
     assert first.level == DiagnosticStatus.ERROR and 'non-finite' in first.message
-    assert second.level == DiagnosticStatus.OK and planner.plan.solve_path == 'energy'
+    assert status_values(first)['request'] == '2' and planner.plan is None
+    solver.release()
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= slow + 2)
+    second = client.statuses()[slow + 1]
+    assert second.level == DiagnosticStatus.OK and status_values(second)['request'] == '1'
 
 
 def storm_messages():
@@ -188,40 +202,46 @@ def test_a_storm_of_malformed_and_valid_targets(ros):
           f'{counts["plans"] + 1} plans made; by kind: '
           f'{ {k: v for k, v in counts.items() if k not in ("sent", "errors", "plans")} }')
     assert final.level == DiagnosticStatus.OK
-    expected = scope.ScopePlanner().plan(start, target, 20, guide=guides.linear(
-        start, target, 20)).trajectory
-    np.testing.assert_allclose(planner.plan.trajectory, expected, atol=1e-5)
+    expected = core.plan(start, target, 20, guide='linear').trajectory
+    np.testing.assert_allclose(planner.plan.trajectory, expected, rtol=0, atol=1e-12)
     # Exactly one status per message: nothing doubled, nothing lost.
     statuses = client.statuses()
     assert len(statuses) == counts['sent']
     assert sum(s.level == DiagnosticStatus.ERROR for s in statuses) == counts['errors']
     assert planner.requests == counts['sent'] and planner.plans == counts['plans'] + 1
     assert client.diagnostics.wait_for(lambda _: any(
-        s.message == 'ready' for s in client.statuses('scope_planner: state')), WAIT)
+        s.message == 'ready' for s in client.statuses(interface.STATE_STATUS)), WAIT)
 
 
 def test_back_to_back_targets_each_get_exactly_one_status(ros):
-    planner = make_planner(ros)
-    client = Client(ros)
-    start, target = tasks.task('QSW->HSW')
-    client.set_current(planner, start)
-    before = client.publish_target(target)
+    solver, planner, client, _, before = held_first_target(ros)
     client.publish_target(tasks.benchmark_shape('S', 20, 'target'))
     client.publish_target(tasks.benchmark_shape('U', 20, 'target'))
+    # Target 3 replaces target 2, which waited: 2 is superseded at once.
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= before + 1)
+    solver.release()
+    # Target 1 finishes while 3 waits: superseded too; then 3 is planned.
     assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= before + 3)
-    ids = [int({kv.key: kv.value for kv in s.values}['request'])
-           for s in client.statuses()[before:]]
-    assert sorted(ids) == [1, 2, 3]
-    assert client.statuses()[-1].level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)
+    outcomes = [(status_values(s)['request'], s.level) for s in client.statuses()[before:]]
+    assert outcomes == [('2', DiagnosticStatus.WARN), ('1', DiagnosticStatus.WARN),
+                        ('3', DiagnosticStatus.OK)]
+    assert client.trajectories.wait_for()
+    np.testing.assert_array_equal(messages.trajectory_from_msg(
+        client.trajectories.messages[-1])[0][-1], tasks.benchmark_shape('U', 20, 'target'))
 
 
 def test_a_slow_request_during_a_replanning_stream_is_planned_not_superseded(ros):
-    planner = make_planner(ros, step_duration=0.1, replan_rate=50.0)
+    solver = GatedSolver(hold=lambda job: not job.is_replan and job.request_id == 2)
+    planner = make_planner(ros, solver, step_duration=0.1, replan_rate=50.0)
     client = Client(ros)
     start, target = tasks.task('QSW->HSW')
     assert client.send(planner, start, target).level == DiagnosticStatus.OK
     assert wait_until(lambda: planner.replans >= 1)          # replans are running
-    planner.set_parameters([Parameter('method', value='energy')])   # about a second per plan
-    status = client.send(planner, None, target)          # the baseline converges on this one
+    count = client.publish_target(tasks.benchmark_shape('S', 20, 'target'))
+    assert solver.held.wait_for()                            # request 2 is being solved
+    assert planner.streaming                                 # while plan 1 streams
+    solver.release()
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) > count)
+    status = client.statuses()[count]
     assert status.level == DiagnosticStatus.OK, status.message
-    assert planner.plan.solve_path == 'energy'
+    assert status_values(status)['request'] == '2' and planner.plans == 2

@@ -24,11 +24,10 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
-from scope_ros import messages, tasks
-from scope_ros.planner_node import NODE_NAME as PLANNER_NAME, RELIABLE
+from scope_ros.ros import interface, messages
+from scope_ros.ros.interface import PLAN_STATUS, RELIABLE
+from scope_ros.sim import tasks
 from std_msgs.msg import Header
-
-PLAN_STATUS = f'{PLANNER_NAME}: plan'
 
 
 def load_points(path):
@@ -58,7 +57,8 @@ def parse_args(argv):
                         help='nodes of a benchmark shape (default: 20)')
     parser.add_argument('--frame-id', default='world', help='frame of the target path')
     parser.add_argument('--z', type=float, default=0.0, help='z of 2D points (default: 0)')
-    parser.add_argument('--topic', default='target_shape', help='topic (default: target_shape)')
+    parser.add_argument('--topic', default=interface.TARGET_SHAPE,
+                        help=f'topic (default: {interface.TARGET_SHAPE})')
     parser.add_argument('--timeout', type=float, default=30.0,
                         help='seconds to wait for a subscriber and for the outcome')
     parser.add_argument('--no-wait', action='store_true',
@@ -81,7 +81,8 @@ class TargetSender(Node):
         self.publisher = self.create_publisher(Path, topic, RELIABLE)
         self.outcome = None
         self._sent = False
-        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, RELIABLE)
+        self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics,
+                                 RELIABLE)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -122,7 +123,8 @@ def main(argv=None):
             return 2
         if not args.no_wait:
             # Let the /diagnostics subscription match before sending, so the outcome is seen.
-            _spin_until(node, lambda: node.count_publishers('/diagnostics') > 0, args.timeout)
+            _spin_until(node, lambda: node.count_publishers(interface.DIAGNOSTICS) > 0,
+                        args.timeout)
         node.send(path)
         print(f'send_target: sent {len(points)} points on {node.publisher.topic_name}')
         if args.no_wait:

@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from scope_ros import messages, shapes
-from scope_ros.cable_model import ElasticRod, GripperPose
+from scope_ros.core import shapes
+from scope_ros.sim.cable_model import ElasticRod, GripperPose
 
 
 @dataclasses.dataclass
@@ -40,7 +40,7 @@ class Execution:
 
 def gripper_path(trajectory, substeps):
     """Yield (left, right) GripperPoses from step 0 to T-1, ``substeps`` per planned step."""
-    positions, yaws = messages.gripper_poses(trajectory)
+    positions, yaws = shapes.gripper_poses(trajectory)
     for t in range(1, len(trajectory)):
         turn = np.angle(np.exp(1j * (yaws[t] - yaws[t - 1])))
         for s in np.linspace(0.0, 1.0, substeps + 1)[1:]:

@@ -9,8 +9,8 @@ known even when the grippers do not move between two steps. Nothing here imports
 import collections
 
 import numpy as np
-from scope_ros.cable_model import CABLE_MODELS, GripperPose
-from scope_ros.shapes import shape_at
+from scope_ros.core.shapes import shape_at
+from scope_ros.sim.cable_model import CABLE_MODELS, GripperPose
 
 SIDES = ('left_gripper', 'right_gripper')
 

@@ -12,15 +12,17 @@ from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from scope_ros import messages, node_runner, request, tasks
-from scope_ros.cable_model import CABLE_MODELS
-from scope_ros.gripper_sim import MockGripper, SIDES
-from scope_ros.node_parameters import declare, Spec
-from scope_ros.planner_node import LATCHED, RELIABLE
+from scope_ros.core import request
+from scope_ros.ros import interface, messages, runner
+from scope_ros.ros.interface import LATCHED, RELIABLE
+from scope_ros.ros.parameters import declare, Spec
+from scope_ros.sim import tasks
+from scope_ros.sim.cable_model import CABLE_MODELS
+from scope_ros.sim.gripper_sim import MockGripper, SIDES
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-NODE_NAME = 'mock_gripper'
+NODE_NAME = interface.MOCK_GRIPPER_NODE
 
 PARAMETERS = (
     Spec('initial_shape', 'QSW', 'benchmark shape the cable starts in (ignored if '
@@ -77,12 +79,12 @@ class MockGripperNode(Node):
                'bend_stiffness': values['bend_stiffness']}
         self.sim = MockGripper(shape, values['max_speed'], values['cable_model'], workspace,
                                **(rod if values['cable_model'] == 'elastic_rod' else {}))
-        self.shape_pub = self.create_publisher(Path, 'current_shape', RELIABLE)
-        self.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', self._on_plan,
-                                 LATCHED)
+        self.shape_pub = self.create_publisher(Path, interface.CURRENT_SHAPE, RELIABLE)
+        self.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY,
+                                 self._on_plan, LATCHED)
         for side in SIDES:
             self.create_subscription(
-                PoseStamped, f'{side}/waypoint',
+                PoseStamped, interface.waypoint_topic(side),
                 lambda msg, side=side: self._on_waypoint(side, msg),
                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self._last_tick = self.get_clock().now()
@@ -119,7 +121,7 @@ class MockGripperNode(Node):
 
 def main(args=None):
     """Run the mock gripper until shut down."""
-    return node_runner.run(MockGripperNode, args)
+    return runner.run(MockGripperNode, args)
 
 
 if __name__ == '__main__':

@@ -4,7 +4,7 @@ The energy-based baseline (Almaghout et al.), as its published code does it.
 A planar rod of N nodes with stretching and bending energy is driven through intermediate
 profiles (segment angles turned from start to target) by alternating a control step on the four
 end nodes and a relaxation of the interior nodes, until it is within 5 mm (mean node distance)
-of each profile in turn. See ``shared/docs/benchmark-tasks.md``.
+of each profile in turn (docs/method.md, section 9).
 
 scipy's L-BFGS-B with analytic gradients does both steps: the control step has only box
 constraints (each coordinate within 0.02 m of where it is), which L-BFGS-B handles natively, as
@@ -18,15 +18,11 @@ import time
 import numpy as np
 from scipy.optimize import minimize
 
-from scope_ros import shapes
-from scope_ros.guides import wrap_angle
-from scope_ros.scope import PlanResult
-
-STRETCH_STIFFNESS = 4.8491e3
-"""K_s * l_s of the published model: K_s = 4.8491e3 / l_s."""
-
-BEND_STIFFNESS = 0.0447
-"""K_b * l_s of the published model: K_b = 0.0447 / l_s."""
+from scope_ros.core import shapes
+from scope_ros.core.guides import wrap_angle
+from scope_ros.core.result import PlanResult, Status
+from scope_ros.rod.energy import RodModel
+from scope_ros.rod.equilibrium import relax
 
 STEP_BOUND = 0.02
 """Largest move (m) of each controlled coordinate per control step."""
@@ -36,94 +32,6 @@ STOP_MEAN_ERROR = 5e-3
 
 MAX_ITERATIONS = 20
 """Iterations per profile at the most."""
-
-
-def stretch_energy(shape, rest_length):
-    """
-    Return E_s = sum_i (|p[i+1] - p[i]| - l_s)^2 and its gradient (N, d).
-
-    Parameters
-    ----------
-    shape : numpy.ndarray, shape (N, d)
-        Node positions.
-    rest_length : float
-        l_s (m).
-
-    """
-    seg = np.diff(shape, axis=0)
-    norm = np.linalg.norm(seg, axis=1)
-    excess = norm - rest_length
-    d_seg = (2.0 * excess / norm)[:, None] * seg
-    grad = np.zeros_like(shape)
-    grad[:-1] -= d_seg
-    grad[1:] += d_seg
-    return float(np.sum(excess ** 2)), grad
-
-
-def bend_energy(shape):
-    """
-    Return E_b = sum of squared turning angles at the interior nodes, and its gradient (N, 2).
-
-    The turning angle at node i is ``atan(cross(e[i-1], e[i]) / dot(e[i-1], e[i]))`` as in the
-    original (atan, not atan2: the same for turns below 90 degrees).
-
-    Parameters
-    ----------
-    shape : numpy.ndarray, shape (N, 2)
-        Node positions.
-
-    """
-    seg = np.diff(shape, axis=0)
-    a, b = seg[:-1], seg[1:]
-    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    dot = np.sum(a * b, axis=1)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        theta = np.arctan(cross / dot)
-    theta = np.where(np.isfinite(theta), theta, np.sign(cross) * np.pi / 2.0)
-    # d atan(c / d) = (d dc - c dd) / (c^2 + d^2), the same as atan2's derivative.
-    scale = (2.0 * theta / (cross ** 2 + dot ** 2))[:, None]
-    d_a = scale * (dot[:, None] * np.column_stack([b[:, 1], -b[:, 0]]) - cross[:, None] * b)
-    d_b = scale * (dot[:, None] * np.column_stack([-a[:, 1], a[:, 0]]) - cross[:, None] * a)
-    d_seg = np.zeros_like(seg)
-    d_seg[:-1] += d_a
-    d_seg[1:] += d_b
-    grad = np.zeros_like(shape)
-    grad[:-1] -= d_seg
-    grad[1:] += d_seg
-    return float(np.sum(theta ** 2)), grad
-
-
-@dataclasses.dataclass(frozen=True)
-class RodModel:
-    """
-    The baseline's rod: stiffnesses from the segment length, energy with its gradient.
-
-    Attributes
-    ----------
-    rest_length : float
-        l_s (m).
-    stretch_stiffness : float
-        K_s.
-    bend_stiffness : float
-        K_b.
-
-    """
-
-    rest_length: float
-    stretch_stiffness: float
-    bend_stiffness: float
-
-    @classmethod
-    def published(cls, rest_length, stretch=STRETCH_STIFFNESS, bend=BEND_STIFFNESS):
-        """Return the model with K_s = stretch / l_s and K_b = bend / l_s."""
-        return cls(float(rest_length), stretch / rest_length, bend / rest_length)
-
-    def energy(self, shape):
-        """Return 0.5 K_s E_s + 0.5 K_b E_b of a shape (N, 2), and its gradient (N, 2)."""
-        e_s, g_s = stretch_energy(shape, self.rest_length)
-        e_b, g_b = bend_energy(shape)
-        return (0.5 * self.stretch_stiffness * e_s + 0.5 * self.bend_stiffness * e_b,
-                0.5 * self.stretch_stiffness * g_s + 0.5 * self.bend_stiffness * g_b)
 
 
 def profiles(start, target, rest_length):
@@ -208,10 +116,16 @@ class EnergyResult:
 
     @property
     def status(self):
-        """Return 'converged' or why not."""
-        return 'converged' if self.converged else (
-            f'not converged: mean error above {STOP_MEAN_ERROR * 1e3:.0f} mm after '
-            f'{MAX_ITERATIONS} iterations on the target')
+        """Return ``Status.CONVERGED`` or ``Status.NOT_CONVERGED``."""
+        return Status.CONVERGED if self.converged else Status.NOT_CONVERGED
+
+    @property
+    def reason(self):
+        """Return the status in words."""
+        if self.converged:
+            return f'within {STOP_MEAN_ERROR * 1e3:.0f} mm (mean) of the target'
+        return (f'mean error above {STOP_MEAN_ERROR * 1e3:.0f} mm after {MAX_ITERATIONS} '
+                'iterations on the target')
 
     @property
     def max_length_error(self):
@@ -224,12 +138,12 @@ class EnergyResult:
         return shapes.shape_error(self.states[-1], self.target)
 
     def to_plan_result(self, num_steps):
-        """Return a :class:`scope_ros.scope.PlanResult` of T shapes, as the planner publishes."""
+        """Return a :class:`scope_ros.core.PlanResult` of T shapes, as the planner publishes."""
         return PlanResult(trajectory=self.trajectory(num_steps) if self.converged else None,
-                          status=self.status, solve_time=self.solve_time,
+                          status=self.status, reason=self.reason, solve_time=self.solve_time,
                           cable_length=self.cable_length,
                           segment_length=self.cable_length / (self.target.shape[0] - 1),
-                          solve_path='energy')
+                          solve_path='energy', iterations=self.iterations)
 
     def trajectory(self, num_steps):
         """Return the state sequence resampled to T shapes, (T, N, 2), to compare with SCOPE."""
@@ -238,8 +152,18 @@ class EnergyResult:
                          for s in np.linspace(0.0, 1.0, num_steps)])
 
 
-def plan(start, target, rest_length=None, model=None, max_iterations=MAX_ITERATIONS,
-         tolerance=STOP_MEAN_ERROR, step_bound=STEP_BOUND):
+def plan(start, target, num_steps, **options):
+    """
+    Plan T shapes with the energy-based method; return a :class:`scope_ros.core.PlanResult`.
+
+    The rod's states after each profile, resampled to ``num_steps`` shapes. ``options`` are
+    :func:`solve`'s; ``Status.NOT_CONVERGED`` when the stopping rule fails on the target.
+    """
+    return solve(start, target, **options).to_plan_result(num_steps)
+
+
+def solve(start, target, rest_length=None, model=None, max_iterations=MAX_ITERATIONS,
+          tolerance=STOP_MEAN_ERROR, step_bound=STEP_BOUND):
     """
     Drive the rod from ``start`` to ``target`` through the baseline's profiles.
 
@@ -319,34 +243,4 @@ def _control_step(state, profile, model, weights, controlled, step_bound):
     result = minimize(objective, x0, jac=True, method='L-BFGS-B', bounds=bounds)
     shape = state.copy()
     shape[controlled] = result.x.reshape(-1, 2)
-    return shape
-
-
-def relax(state, model, free):
-    """
-    Let the ``free`` nodes settle: minimise the rod's energy with the others fixed.
-
-    Parameters
-    ----------
-    state : numpy.ndarray, shape (N, 2)
-        The shape to start from (the warm start).
-    model : RodModel
-        The rod.
-    free : numpy.ndarray of int
-        The nodes that move.
-
-    Returns
-    -------
-    numpy.ndarray, shape (N, 2)
-
-    """
-    def objective(x):
-        shape = state.copy()
-        shape[free] = x.reshape(-1, 2)
-        energy, grad = model.energy(shape)
-        return energy, grad[free].ravel()
-
-    result = minimize(objective, state[free].ravel(), jac=True, method='L-BFGS-B')
-    shape = state.copy()
-    shape[free] = result.x.reshape(-1, 2)
     return shape

@@ -6,7 +6,7 @@ Both start at the start shape and end at the target shape exactly.
 
 import numpy as np
 
-from scope_ros import shapes
+from scope_ros.core import shapes
 
 
 # The linear guide is the linear interpolation of every node: g[t] = (1 - s) start + s target.

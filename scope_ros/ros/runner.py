@@ -1,10 +1,11 @@
-"""Running one node as an executable: init, spin until shut down, clean up."""
+"""Running one node as an executable: one BLAS thread, init, spin until shut down, clean up."""
 
 import sys
 
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
+from scope_ros.ros.blas import limit_blas_threads
 
 
 def run(node_class, args=None):
@@ -14,6 +15,7 @@ def run(node_class, args=None):
     A node refused at start-up (e.g. an invalid value in a params file) exits with 1 and the
     reason on stderr instead of a traceback.
     """
+    limit_blas_threads()
     rclpy.init(args=args)
     node = None
     try:

@@ -15,18 +15,17 @@ with start and target hard: an equality-constrained convex QP. At a fixed point 
 parallel to ``e`` and every segment is exactly l_s long (so the cone ``|e| <= l0`` holds too).
 The QP's Hessian is SCOPE's, block-diagonal per node and coordinate along time, so its inverse
 is formed once per size and weights; the KKT system reduces to the Schur complement
-``C H^-1 C^T``, block-tridiagonal along the cable, factorised once per iteration.
+``C H^-1 C^T``, block-tridiagonal along the cable, factorised once per iteration
+(docs/method.md, section 7).
 """
-
-import time
 
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from scope_ros import shapes
-from scope_ros.scope import PlanResult, QuadraticForm
+from scope_ros.core.conic import QuadraticForm
+from scope_ros.core.operators import path_laplacian
 
 SEGMENT_TOLERANCE = 1e-5
 """Stop when every segment is within this (m) of l_s: a length error of at most N - 1 times it."""
@@ -42,15 +41,15 @@ class InextensibleProblem:
     """
     The refinement for one size (N, T, d) and weights, built once and reused between plans.
 
-    Its arguments are :class:`scope_ros.scope.QuadraticForm`'s: (N, T, d, w_smooth, w_guide).
+    Its arguments are :class:`scope_ros.core.conic.QuadraticForm`'s: (N, T, d) and the weights.
 
     """
 
-    def __init__(self, num_points, num_steps, dimension, w_smooth, w_guide):
-        N, T, d = self.shape = (num_points, num_steps, dimension)
-        self.form = QuadraticForm(N, T, d, w_smooth, w_guide)
+    def __init__(self, dims, w_smooth, w_guide):
+        N, T, d = self.shape = dims
+        self.form = QuadraticForm(dims, w_smooth, w_guide)
         n = T - 2
-        laplacian = 2.0 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1)
+        laplacian = path_laplacian(n)
         guided = np.linalg.inv(2.0 * (w_smooth * laplacian + w_guide * np.eye(n)))
         unguided = np.linalg.inv(2.0 * w_smooth * laplacian)
         self._inverse = np.stack([unguided] + [guided] * (N - 2) + [unguided])  # (N, n, n)
@@ -146,45 +145,3 @@ class InextensibleProblem:
             x = self._step(q, unit, rest_length)
         out = np.concatenate([start[None], x, target[None]])
         return out, iterations, converged
-
-
-class InextensiblePlanner:
-    """
-    Plans with SCOPE, then refines to an inextensible trajectory (``method: scope_inextensible``).
-
-    Parameters
-    ----------
-    scope_planner : scope_ros.scope.ScopePlanner
-        The SCOPE planner (and its compiled problems) the refinement starts from.
-
-    """
-
-    def __init__(self, scope_planner):
-        self.scope = scope_planner
-        self._problems = {}
-
-    def plan(self, start, target, num_steps, guide, cable_length=None,
-             tolerance=SEGMENT_TOLERANCE, **solver_options):
-        """Plan T inextensible shapes from ``start`` (N, d) to ``target`` (N, d)."""
-        began = time.perf_counter()
-        first = self.scope.plan(start, target, num_steps, guide=guide,
-                                cable_length=cable_length, **solver_options)
-        if not first.success:
-            return first
-        N, d = first.trajectory.shape[1:]
-        key = (N, num_steps, d, self.scope.w_smooth, self.scope.w_guide)
-        problem = self._problems.get(key)
-        if problem is None:
-            problem = self._problems[key] = InextensibleProblem(*key)
-        rest = first.cable_length / (N - 1)
-        trajectory, iterations, converged = problem.refine(first.trajectory, guide, rest,
-                                                           tolerance)
-        worst = float(np.abs(shapes.segment_lengths(trajectory[1:-1]) - rest).max())
-        status = 'converged' if converged else (
-            f'not converged: a segment is {worst:.2e} m from l_s after {iterations} '
-            'iterations')
-        return PlanResult(trajectory=trajectory if converged else None, status=status,
-                          solve_time=time.perf_counter() - began,
-                          cable_length=first.cable_length,
-                          segment_length=first.segment_length, compiled=first.compiled,
-                          solve_path=f'{first.solve_path}+inextensible({iterations})')

@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from scope_ros import energy
+from scope_ros.rod import BEND_STIFFNESS, relax, RodModel, STRETCH_STIFFNESS
 
 
 @dataclasses.dataclass
@@ -76,7 +76,7 @@ class ElasticRod(CableModel):
     A quasi-static discrete elastic rod (planar): the cable settles where its energy is least.
 
     Energy: ``0.5 K_s sum (|e_i| - l_s)^2 + 0.5 K_b sum (turning angle)^2`` (the energy-based
-    baseline's model, :class:`scope_ros.energy.RodModel`; its stiffnesses are the defaults).
+    baseline's model, :class:`scope_ros.rod.RodModel`; its stiffnesses are the defaults).
     Each gripper clamps its end segment: node 0 at the left gripper's position and node 1 one
     rest length along its yaw; node N-1 at the right gripper's position and node N-2 one rest
     length behind it along its yaw. Every update minimises the energy over the free nodes
@@ -101,11 +101,11 @@ class ElasticRod(CableModel):
                              f'{self._shape.shape}')
         self.rest_length = float(np.linalg.norm(np.diff(self._shape, axis=0), axis=1).sum()
                                  / (len(self._shape) - 1))
-        self.rod = energy.RodModel.published(
+        self.rod = RodModel.published(
             self.rest_length,
-            energy.STRETCH_STIFFNESS if stretch_stiffness is None else stretch_stiffness,
-            energy.BEND_STIFFNESS if bend_stiffness is None else bend_stiffness)
-        self._relax = energy.relax
+            STRETCH_STIFFNESS if stretch_stiffness is None else stretch_stiffness,
+            BEND_STIFFNESS if bend_stiffness is None else bend_stiffness)
+        self._relax = relax
 
     def clamp(self, left, right):
         """Return the four clamped nodes (0, 1, N-2, N-1), shape (4, 2), for two gripper poses."""

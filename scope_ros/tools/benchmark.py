@@ -25,9 +25,11 @@ import clarabel
 import cvxpy as cp
 import numpy as np
 
-from scope_ros import energy, execution, guides, shapes, tasks
-from scope_ros.inextensible import InextensiblePlanner
-from scope_ros.scope import CLARABEL_SETTINGS, ScopePlanner, segment_length_bound
+from scope_ros import baseline
+from scope_ros.core import guides, Planner, segment_length_bound, shapes
+from scope_ros.core.conic import CLARABEL_SETTINGS
+from scope_ros.ros.blas import limit_blas_threads
+from scope_ros.sim import execution, tasks
 
 PAPER = {
     # task: (SCOPE time s, SCOPE max error cm, energy time s, energy max error cm), Table 1.
@@ -104,61 +106,68 @@ def progress(message):
     print(f'[benchmark] {message}', file=sys.stderr, flush=True)
 
 
+def _scope_rows(name, start, target, num_steps, repeats, w_smooth, w_guide, compiled=True):
+    """Measure SCOPE and its refinement, both guides, on one task; return (rows, plans)."""
+    cable_length = float(shapes.length(start))
+    l0 = segment_length_bound(start, target, cable_length)
+    rows, plans = [], {}
+    weights = {'w_smooth': w_smooth, 'w_guide': w_guide}
+    plain_repeats = repeats if compiled else max(repeats // 5, 1)
+    for guide_name in ('linear', 'angle'):
+        guide = guides.GUIDES[guide_name](start, target, num_steps)
+        planner = Planner()
+        progress(f'{name}: SCOPE, {guide_name} guide')
+        first, times, result = timed(
+            lambda: planner.plan(start, target, num_steps, guide, **weights), repeats)
+        extra = {'solve_path': result.solve_path}
+        if compiled:
+            reference = Planner()
+            c_first, c_times, c_result = timed(lambda: reference.plan(
+                start, target, num_steps, guide, path='full', **weights), repeats)
+            if not c_result.success:
+                raise RuntimeError(f'{name}: the compiled cvxpy solve failed: {c_result.reason}')
+            extra.update({
+                'compiled_first_s': c_first, 'compiled_median_s': float(np.median(c_times)),
+                'speedup_vs_compiled': float(np.median(c_times) / np.median(times)),
+                'diff_vs_compiled_m': float(np.abs(result.trajectory
+                                                   - c_result.trajectory).max())})
+        progress(f'{name}: SCOPE, {guide_name} guide, plain cvxpy (rebuilt per call)')
+        _, p_times, plain = timed(lambda: plain_scope(
+            start, target, guide, num_steps, w_smooth, w_guide, l0), plain_repeats)
+        if not result.success or plain is None:
+            raise RuntimeError(f'{name}: a SCOPE solve failed ({result.reason}, '
+                               f'plain {plain is not None})')
+        extra.update({'plain_median_s': float(np.median(p_times)),
+                      'speedup_vs_plain': float(np.median(p_times) / np.median(times)),
+                      'diff_vs_plain_m': float(np.abs(result.trajectory - plain).max())})
+        plans[f'scope_{guide_name}'] = result.trajectory
+        progress(f'{name}: SCOPE inextensible, {guide_name} guide')
+        refiner = Planner()
+        i_first, i_times, refined = timed(lambda: refiner.plan_inextensible(
+            start, target, num_steps, guide, **weights), repeats)
+        if not refined.success:
+            raise RuntimeError(f'{name}: the inextensible refinement failed: {refined.reason}')
+        plans[f'inextensible_{guide_name}'] = refined.trajectory
+        rows.append(_row(name, f'SCOPE ({guide_name} guide)', first, times, result.trajectory,
+                         target, cable_length, extra=extra))
+        rows.append(_row(name, f'SCOPE inextensible ({guide_name} guide)', i_first, i_times,
+                         refined.trajectory, target, cable_length,
+                         extra={'solve_path': refined.solve_path}))
+    return rows, plans
+
+
 def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
     """Measure every method on one task; return (rows, trajectories for the figure)."""
     start, target = tasks.task(name, num_points)
     cable_length = float(shapes.length(start))
-    l0 = segment_length_bound(start, target, cable_length)
-    rows, plans = [], {}
-    for guide_name in ('linear', 'angle'):
-        guide = guides.GUIDES[guide_name](start, target, num_steps)
-
-        def ours(planner=ScopePlanner(w_smooth, w_guide)):
-            return planner.plan(start, target, num_steps, guide=guide)
-
-        def compiled(planner=ScopePlanner(w_smooth, w_guide)):
-            return planner.plan(start, target, num_steps, guide=guide, path='full')
-
-        progress(f'{name}: SCOPE, {guide_name} guide')
-        first, times, result = timed(ours, repeats)
-        c_first, c_times, c_result = timed(compiled, repeats)
-        progress(f'{name}: SCOPE, {guide_name} guide, plain cvxpy (rebuilt per call)')
-        p_first, p_times, plain = timed(lambda: plain_scope(
-            start, target, guide, num_steps, w_smooth, w_guide, l0), repeats)
-        if not result.success or not c_result.success or plain is None:
-            raise RuntimeError(f'{name}: a SCOPE solve failed ({result.status}, '
-                               f'{c_result.status}, plain {plain is not None})')
-        trajectory = result.trajectory
-        plans[f'scope_{guide_name}'] = trajectory
-        progress(f'{name}: SCOPE inextensible, {guide_name} guide')
-        inextensible = InextensiblePlanner(ScopePlanner(w_smooth, w_guide))
-        i_first, i_times, i_result = timed(
-            lambda: inextensible.plan(start, target, num_steps, guide), repeats)
-        if not i_result.success:
-            raise RuntimeError(f'{name}: the inextensible refinement failed: '
-                               f'{i_result.status}')
-        plans[f'inextensible_{guide_name}'] = i_result.trajectory
-        rows.append(_row(name, f'SCOPE ({guide_name} guide)', first, times, trajectory,
-                         target, cable_length, extra={
-                             'solve_path': result.solve_path,
-                             'compiled_first_s': c_first,
-                             'compiled_median_s': float(np.median(c_times)),
-                             'plain_median_s': float(np.median(p_times)),
-                             'speedup_vs_plain': float(np.median(p_times) / np.median(times)),
-                             'speedup_vs_compiled': float(np.median(c_times) / np.median(times)),
-                             'diff_vs_plain_m': float(np.abs(trajectory - plain).max()),
-                             'diff_vs_compiled_m': float(
-                                 np.abs(trajectory - c_result.trajectory).max())}))
-        rows.append(_row(name, f'SCOPE inextensible ({guide_name} guide)', i_first, i_times,
-                         i_result.trajectory, target, cable_length,
-                         extra={'solve_path': i_result.solve_path}))
+    rows, plans = _scope_rows(name, start, target, num_steps, repeats, w_smooth, w_guide)
     progress(f'{name}: energy-based baseline')
-    e_first, e_times, e_result = timed(lambda: energy.plan(start, target),
+    e_first, e_times, e_result = timed(lambda: baseline.solve(start, target),
                                        max(repeats // 5, 1))
     e_trajectory = e_result.trajectory(num_steps)
     plans['energy'] = e_trajectory
     row = _row(name, 'energy-based', e_first, e_times, e_trajectory, target, cable_length,
-               extra={'solve_path': e_result.status, 'iterations': e_result.iterations})
+               extra={'solve_path': e_result.status.value, 'iterations': e_result.iterations})
     row['max_length_error_m'] = e_result.max_length_error     # over every shape it visited
     mean, worst = e_result.final_error
     row['final_error_mean_m'], row['final_error_max_m'] = mean, worst
@@ -172,12 +181,12 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
 def closed_loop_rows(name, num_points, num_steps):
     """Run SCOPE open and closed loop on the elastic rod for one task; return two rows."""
     start, target = tasks.task(name, num_points)
-    planner = ScopePlanner()
+    planner = Planner()
 
     def plan(a, b, steps):
-        result = planner.plan(a, b, steps, guide=guides.linear(a, b, steps))
+        result = planner.plan(a, b, steps, guide='linear')
         if not result.success:
-            raise RuntimeError(f'{name}: a replan failed: {result.status}')
+            raise RuntimeError(f'{name}: a replan failed: {result.reason}')
         return result.trajectory
 
     progress(f'{name}: SCOPE on the elastic rod, open and closed loop')
@@ -207,32 +216,9 @@ def closed_loop_markdown(rows):
 def run_task_3d(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
     """Measure SCOPE and its inextensible refinement on a 3D task (the baseline is planar)."""
     start, target = tasks.task_3d(name, num_points)
-    cable_length = float(shapes.length(start))
-    l0 = segment_length_bound(start, target, cable_length)
-    rows = []
-    for guide_name in ('linear', 'angle'):
-        guide = guides.GUIDES[guide_name](start, target, num_steps)
-        progress(f'{name} (3D): SCOPE and SCOPE inextensible, {guide_name} guide')
-        planner = ScopePlanner(w_smooth, w_guide)
-        first, times, result = timed(
-            lambda: planner.plan(start, target, num_steps, guide=guide), repeats)
-        _, p_times, plain = timed(lambda: plain_scope(
-            start, target, guide, num_steps, w_smooth, w_guide, l0), max(repeats // 5, 1))
-        refiner = InextensiblePlanner(ScopePlanner(w_smooth, w_guide))
-        i_first, i_times, refined = timed(
-            lambda: refiner.plan(start, target, num_steps, guide), repeats)
-        if not (result.success and refined.success and plain is not None):
-            raise RuntimeError(f'{name}: a 3D plan failed ({result.status}, {refined.status})')
-        rows.append(_row(name, f'SCOPE ({guide_name} guide)', first, times, result.trajectory,
-                         target, cable_length, extra={
-                             'solve_path': result.solve_path,
-                             'plain_median_s': float(np.median(p_times)),
-                             'speedup_vs_plain': float(np.median(p_times) / np.median(times)),
-                             'diff_vs_plain_m': float(np.abs(result.trajectory - plain).max())}))
-        rows.append(_row(name, f'SCOPE inextensible ({guide_name} guide)', i_first, i_times,
-                         refined.trajectory, target, cable_length,
-                         extra={'solve_path': refined.solve_path}))
-    return rows
+    progress(f'{name} (3D)')
+    return _scope_rows(name, start, target, num_steps, repeats, w_smooth, w_guide,
+                       compiled=False)[0]
 
 
 def _row(task, method, first, times, trajectory, target, cable_length, extra=()):
@@ -328,7 +314,7 @@ def write_csv(path, rows):
 
 def task_figure(path, name, plans):
     """Write a figure like the paper's Figure 3: SCOPE solid green, the baseline dashed."""
-    from scope_ros import figures
+    from scope_ros.tools import figures
     fig, axes = figures.plt.subplots(1, 2, figsize=(12.0, 4.5), dpi=110)
     for ax, guide_name in zip(axes, ('linear', 'angle')):
         figures.plot_plan(ax, plans['energy'], label='energy-based', linestyle='--',
@@ -359,10 +345,10 @@ def scaling_point(num_points, num_steps, path):
     target = tasks.benchmark_shape('HSW', num_points, 'target')
     guide = guides.angle(start, target, num_steps)
     before = _reset_peak_memory()
-    planner = ScopePlanner()
+    planner = Planner()
     first, times, result = timed(
         lambda: planner.plan(start, target, num_steps, guide=guide, path=path), 3)
-    return {'N': num_points, 'T': num_steps, 'path': path, 'status': result.status,
+    return {'N': num_points, 'T': num_steps, 'path': path, 'status': result.status.value,
             'solve_path': result.solve_path, 'first_call_s': first,
             'median_s': float(np.median(times)),
             'peak_memory_mb': (_memory_kb('VmHWM') - before) / 1024.0}
@@ -394,7 +380,7 @@ def run_scaling(output_dir, paths=('auto', 'conic', 'full'), timeout=900):
         for n in SCALING_N:
             for t in SCALING_T:
                 progress(f'scaling: N={n} T={t} path={path}')
-                command = [sys.executable, '-m', 'scope_ros.benchmark', '--scaling-point',
+                command = [sys.executable, '-m', 'scope_ros.tools.benchmark', '--scaling-point',
                            str(n), str(t), path]
                 try:
                     done = subprocess.run(command, capture_output=True, text=True,
@@ -410,7 +396,7 @@ def run_scaling(output_dir, paths=('auto', 'conic', 'full'), timeout=900):
                              'solve_path': '', 'first_call_s': float('nan'),
                              'median_s': float('nan'), 'peak_memory_mb': float('nan')})
     write_csv(os.path.join(output_dir, 'scaling.csv'), rows)
-    from scope_ros import figures
+    from scope_ros.tools import figures
     fig, axes = figures.plt.subplots(1, 2, figsize=(11.0, 4.2), dpi=110)
     for path, marker in zip(paths, ('o', 's', '^')):
         for t in SCALING_T:
@@ -469,6 +455,7 @@ def parse_args(argv):
 def main(argv=None):
     """Run the benchmark; print the table; write CSV, Markdown and figures."""
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    limit_blas_threads()
     if args.scaling_point:
         n, t, path = args.scaling_point
         print(json.dumps(scaling_point(int(n), int(t), path)))

@@ -1,5 +1,5 @@
 """
-Cable shapes as arrays: lengths, tangents, resampling, interpolation.
+Cable shapes as arrays: lengths, tangents, resampling, interpolation, gripper poses.
 
 A shape is an array of shape (N, d): N nodes of a polyline in d dimensions (d = 2 in the
 paper, 3 in space). A trajectory is an array of shape (T, N, d): T shapes in time order.
@@ -248,6 +248,41 @@ def smoothness(trajectory):
 
     """
     return float(np.sum(np.diff(np.asarray(trajectory, dtype=float), axis=0) ** 2))
+
+
+def gripper_directions(trajectory):
+    """
+    Return the grippers' positions and the unit directions of the end segments they clamp.
+
+    The left gripper holds node 0 and the right gripper node N-1; both directions point from
+    node 0 towards node N-1 (p[1] - p[0] and p[N-1] - p[N-2]).
+
+    Parameters
+    ----------
+    trajectory : array_like, shape (T, N, d)
+        Planned shapes.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(positions (T, 2, d), directions (T, 2, d))``.
+
+    """
+    trajectory = np.asarray(trajectory, dtype=float)
+    positions = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
+    ends = np.stack([trajectory[:, 1] - trajectory[:, 0],
+                     trajectory[:, -1] - trajectory[:, -2]], axis=1)
+    return positions, ends / np.linalg.norm(ends, axis=-1, keepdims=True)
+
+
+def gripper_poses(trajectory):
+    """
+    Return the two grippers' planned poses in the plane: positions (T, 2, d) and yaws (T, 2).
+
+    Each yaw is its end segment's direction (see :func:`gripper_directions`).
+    """
+    positions, directions = gripper_directions(trajectory)
+    return positions, np.arctan2(directions[..., 1], directions[..., 0])
 
 
 def shape_at(trajectory, progress):

@@ -4,7 +4,7 @@ The benchmark shapes and tasks of the paper, as the energy-based baseline's auth
 Each named shape is a dense planar curve resampled to N nodes by the baseline's rule (walk along
 the dense samples; the next node is the first sample within 0.5 mm of the segment length from
 the previous node). In a task the start shape is mirrored in y and the target shifted by +0.1 m
-in x. See ``shared/docs/benchmark-tasks.md``.
+in x. See docs/method.md, section 10.
 """
 
 import functools

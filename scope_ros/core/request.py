@@ -8,8 +8,8 @@ request is refused is tested without ROS.
 import dataclasses
 
 import numpy as np
-from scope_ros import shapes
-from scope_ros.shapes import ShapeError
+from scope_ros.core import shapes
+from scope_ros.core.shapes import ShapeError
 
 
 @dataclasses.dataclass

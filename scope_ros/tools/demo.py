@@ -23,9 +23,11 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from scope_ros import figures, messages, shapes, tasks
-from scope_ros.planner_node import LATCHED, RELIABLE
-from scope_ros.send_target import PLAN_STATUS
+from scope_ros.core import shapes
+from scope_ros.ros import interface, messages
+from scope_ros.ros.interface import LATCHED, PLAN_STATUS, RELIABLE
+from scope_ros.sim import tasks
+from scope_ros.tools import figures
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 PACKAGE = 'scope_ros'
@@ -54,10 +56,12 @@ class Monitor(Node):
         self.seen_shape = threading.Event()
         self.reached = threading.Event()
         self.planned = threading.Event()
-        self.create_subscription(Path, 'current_shape', self._on_shape, qos_profile_sensor_data)
-        self.create_subscription(MultiDOFJointTrajectory, 'planned_trajectory', self._on_plan,
-                                 LATCHED)
-        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, RELIABLE)
+        self.create_subscription(Path, interface.CURRENT_SHAPE, self._on_shape,
+                                 qos_profile_sensor_data)
+        self.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY,
+                                 self._on_plan, LATCHED)
+        self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics,
+                                 RELIABLE)
 
     def _on_shape(self, msg):
         previous, self.shape = self.shape, messages.path_to_points(msg)[:, :2]

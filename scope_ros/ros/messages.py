@@ -1,5 +1,5 @@
 """
-Conversions between numpy shapes and ROS messages (no rclpy: messages only).
+Conversions between numpy shapes and ROS messages (message packages only, no node).
 
 Shapes are (N, d) arrays and trajectories (T, N, d); in 2D the messages carry ``plane_z`` as z.
 Orientations point a frame's x axis along the cable (a tangent or an end segment): yaw about z,
@@ -13,14 +13,13 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, Vector3
 from nav_msgs.msg import Path
 import numpy as np
-from scope_ros import shapes
+from scope_ros.core import shapes
+from scope_ros.ros.interface import LEFT_GRIPPER, RIGHT_GRIPPER
 from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 NANOSECONDS = 1_000_000_000
-LEFT_GRIPPER = 'left_gripper'
-RIGHT_GRIPPER = 'right_gripper'
 
 
 def direction_to_quaternion(direction):
@@ -84,14 +83,8 @@ def _xyz(point, plane_z):
 
 def shape_to_path(shape, header, plane_z=0.0):
     """Return a nav_msgs/Path through a shape (N, d); poses face along the cable's tangent."""
-    path = Path(header=header)
-    for point, tangent in zip(shape, shapes.tangents(shape)):
-        x, y, z = _xyz(point, plane_z)
-        pose = PoseStamped(header=header)
-        pose.pose = Pose(position=Point(x=x, y=y, z=z),
-                         orientation=direction_to_quaternion(tangent))
-        path.poses.append(pose)
-    return path
+    return Path(header=header, poses=[waypoint_msg(point, tangent, header, plane_z)
+                                      for point, tangent in zip(shape, shapes.tangents(shape))])
 
 
 def _transform(point, direction, plane_z):
@@ -131,28 +124,9 @@ def trajectory_from_msg(msg, dimension=2):
     return trajectory, times
 
 
-def gripper_poses(trajectory):
-    """
-    Return the two grippers' planned poses in the plane: positions (T, 2, d) and yaws (T, 2).
-
-    The left gripper holds node 0 and the right gripper node N-1; each yaw is its end segment's
-    direction, pointing from node 0 towards node N-1.
-    """
-    positions, directions = gripper_directions(trajectory)
-    return positions, np.arctan2(directions[..., 1], directions[..., 0])
-
-
-def gripper_directions(trajectory):
-    """Return the grippers' positions (T, 2, d) and end-segment unit directions (T, 2, d)."""
-    positions = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
-    ends = np.stack([trajectory[:, 1] - trajectory[:, 0],
-                     trajectory[:, -1] - trajectory[:, -2]], axis=1)
-    return positions, ends / np.linalg.norm(ends, axis=-1, keepdims=True)
-
-
 def gripper_trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     """Return the grippers' plan as a MultiDOFJointTrajectory: left_gripper, right_gripper."""
-    positions, directions = gripper_directions(trajectory)
+    positions, directions = shapes.gripper_directions(trajectory)
     msg = MultiDOFJointTrajectory(header=header, joint_names=[LEFT_GRIPPER, RIGHT_GRIPPER])
     for t in range(trajectory.shape[0]):
         msg.points.append(MultiDOFJointTrajectoryPoint(
@@ -193,9 +167,7 @@ def shapes_to_markers(trajectory, header, plane_z=0.0, namespace='scope_plan'):
     return markers
 
 
-def diagnostic_status(name, ok, message, values=(), hardware_id=''):
-    """Return a DiagnosticStatus: level OK or ERROR, with key-value pairs."""
-    return DiagnosticStatus(
-        level=DiagnosticStatus.OK if ok else DiagnosticStatus.ERROR, name=name,
-        message=message, hardware_id=hardware_id,
-        values=[KeyValue(key=str(k), value=str(v)) for k, v in values])
+def diagnostic_status(name, level, message, values=(), hardware_id=''):
+    """Return a DiagnosticStatus of a level (``DiagnosticStatus.OK`` ...), with key-value pairs."""
+    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                            values=[KeyValue(key=str(k), value=str(v)) for k, v in values])

@@ -1,0 +1,136 @@
+"""
+SCOPE in Clarabel's standard form, assembled once per size and weights (the ``conic`` path).
+
+The objective over the stacked interior steps is ``0.5 x' P x + q' x + const`` with P fixed and q
+depending on the start, the target and the guide; each cone gives fixed rows of A and l0 in b
+(docs/method.md, section 5). A plan updates q and b of a persistent solver and solves.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+from scope_ros.core import operators
+from scope_ros.core.paths import PathOutcome
+from scope_ros.core.result import Status
+
+CLARABEL_SETTINGS = {'tol_gap_abs': 1e-10, 'tol_gap_rel': 1e-10, 'tol_feas': 1e-10,
+                     'time_limit': float('inf'), 'max_iter': 200}
+"""
+Clarabel's tolerances here: 100 times tighter than its defaults (1e-8).
+
+The objective is strongly convex but flat: its Hessian is at least mu = 2 w1 (2 - 2 cos(pi /
+(T - 1))), about 2 w1 (pi / (T - 1))^2, so an answer whose objective is eps above the optimum
+may lie sqrt(2 eps / mu) from it, about (T - 1) / pi * sqrt(eps / w1) (docs/method.md, section
+4): with Clarabel's defaults 1e-5 m and more inside nearly active cones; with these, two conic
+answers agree to about 1e-5 m and a cone-free one to a few 1e-6 m, for one or two more
+iterations. 1e-11 is beyond what Clarabel certifies here (it reports an inaccurate solution).
+The limits are Clarabel's defaults, passed every time because cvxpy keeps the settings of a
+problem's previous solve.
+"""
+
+CLARABEL_STATUS = {
+    'Solved': (Status.OPTIMAL, 'optimal'),
+    'AlmostSolved': (Status.INACCURATE, 'the solver stopped before certifying an optimum'),
+    'PrimalInfeasible': (Status.INFEASIBLE, 'no trajectory satisfies the constraints'),
+    'AlmostPrimalInfeasible': (Status.INFEASIBLE, 'no trajectory satisfies the constraints '
+                               '(almost certainly)'),
+    'MaxIterations': (Status.ITERATION_LIMIT, 'a solver limit, max_iter, was hit'),
+    'MaxTime': (Status.TIME_LIMIT, 'a solver limit, time_limit, was hit'),
+}
+"""Clarabel's statuses as ours, with the reason in words; only 'Solved' is a success."""
+
+
+def clarabel_status(name):
+    """Return (Status, reason) for a Clarabel status name."""
+    return CLARABEL_STATUS.get(name, (Status.SOLVER_ERROR, f'solver error: {name}'))
+
+
+class QuadraticForm:
+    """
+    SCOPE's objective over the interior steps x as ``0.5 x' P x + q' x + const``.
+
+    x[((t - 1) N + i) d + k] = p[t, i, k]. The objective w1 |D x + c|^2 + w2 |G x - g|^2 gives a
+    fixed P = 2 (w1 D'D + w2 G'G) (upper triangle, as Clarabel takes it) and a q that depends on
+    the start, target and guide.
+
+    Its arguments are (N, T, d) as ``dims``, and the weights w1 and w2.
+
+    """
+
+    def __init__(self, dims, w_smooth, w_guide):
+        N, T, d = self.dims = dims
+        nd = N * d
+        along_time = operators.along_time(N, T, d, sparse_format='csc')
+        self._inner = along_time[:, nd:(T - 1) * nd]                  # D
+        self._boundary = sp.hstack([along_time[:, :nd], along_time[:, (T - 1) * nd:]],
+                                   format='csc')
+        self._guided = operators.interior_nodes(N, T - 2, d, sparse_format='csc')   # G
+        self._w = (w_smooth, w_guide)
+        self.P = sp.triu(2.0 * (w_smooth * (self._inner.T @ self._inner)
+                                + w_guide * (self._guided.T @ self._guided)), format='csc')
+
+    def linear_term(self, start, target, guide):
+        """Return q for start, target (N, d) and guide (T, N, d)."""
+        N, T, d = self.dims
+        w_smooth, w_guide = self._w
+        c = self._boundary @ np.concatenate([start.ravel(), target.ravel()])
+        g = guide[1:T - 1, 1:N - 1].ravel()
+        return 2.0 * (w_smooth * (self._inner.T @ c) - w_guide * (self._guided.T @ g))
+
+
+class Conic:
+    """
+    The ``conic`` path: the whole problem as Clarabel's matrices, kept between plans.
+
+    Its arguments are :class:`QuadraticForm`'s.
+
+    """
+
+    name = 'conic'
+
+    def __init__(self, dims, w_smooth, w_guide):
+        N, T, d = self.dims = dims
+        self.form = QuadraticForm(dims, w_smooth, w_guide)
+        rows = operators.along_cable(N, T - 2, d).tocoo()                 # (T-2)(N-1)d x n
+        cones = (T - 2) * (N - 1)
+        # Cone j occupies rows j (d + 1) .. j (d + 1) + d: a zero row for l0, then the segment.
+        order = np.arange(cones * (d + 1)).reshape(cones, d + 1)
+        self._A = sp.csc_matrix((rows.data, (order[:, 1:].ravel()[rows.row], rows.col)),
+                                shape=(cones * (d + 1), rows.shape[1]))
+        self._l0_rows = order[:, 0]
+        self._cones = cones
+        self._solver = None
+        self._options = None
+
+    @staticmethod
+    def _settings(clarabel, options):
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False       # data updates need it off
+        for name, value in {**CLARABEL_SETTINGS, **options}.items():
+            setattr(settings, name, value)
+        return settings
+
+    def solve(self, instance, options, previous=None):
+        """Solve the instance with Clarabel; return a :class:`PathOutcome`."""
+        # Imported here: the rod and the simulation use the core's geometry without solvers.
+        import clarabel
+        N, T, d = self.dims
+        q = self.form.linear_term(instance.start, instance.target, instance.guide)
+        b = np.zeros(self._A.shape[0])
+        b[self._l0_rows] = instance.segment_length
+        compiled = self._solver is None or options != self._options
+        if compiled:
+            cones = [clarabel.SecondOrderConeT(d + 1)] * self._cones
+            self._solver = clarabel.DefaultSolver(self.form.P, q, self._A, b, cones,
+                                                  self._settings(clarabel, options))
+            self._options = dict(options)
+        else:
+            self._solver.update(q=q, b=b)
+        solution = self._solver.solve()
+        status, reason = clarabel_status(str(solution.status).split('.')[-1])
+        if status is not Status.OPTIMAL:
+            return PathOutcome(None, status, reason, compiled)
+        interior = np.asarray(solution.x).reshape(T - 2, N, d)
+        trajectory = np.concatenate([instance.start[None], interior, instance.target[None]])
+        return PathOutcome(trajectory, status, reason, compiled)

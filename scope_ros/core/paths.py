@@ -1,0 +1,32 @@
+"""What a solve path returns to the dispatcher (:class:`scope_ros.core.problem.ScopeProblem`)."""
+
+import dataclasses
+
+from scope_ros.core.result import Status
+
+
+@dataclasses.dataclass
+class PathOutcome:
+    """
+    One solve path's answer.
+
+    Attributes
+    ----------
+    trajectory : numpy.ndarray, shape (T, N, d), or None
+        The candidate plan (None when the path has none).
+    status : Status
+        OPTIMAL only when the path certified the answer.
+    reason : str
+        The status in words.
+    compiled : bool
+        Whether this call built the path's solver.
+    gap : float
+        The certified bound on objective - optimum, or NaN where the path has none.
+
+    """
+
+    trajectory: object
+    status: Status
+    reason: str
+    compiled: bool = False
+    gap: float = float('nan')

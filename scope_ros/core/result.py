@@ -1,0 +1,134 @@
+"""
+What a plan returns: the trajectory, a :class:`Status`, the reason in words, and its measures.
+
+Every planning method of the package (SCOPE, its inextensible refinement, the energy-based
+baseline) returns a :class:`PlanResult`. Success is decided by the status enum, never by the
+words of the reason, which are for people.
+"""
+
+import dataclasses
+import enum
+
+from scope_ros.core import shapes
+
+
+class Status(enum.Enum):
+    """How a plan ended."""
+
+    OPTIMAL = 'optimal'
+    """The optimum, certified (a shortcut's KKT check, or the solver's optimality)."""
+
+    CONVERGED = 'converged'
+    """An iterative method met its stopping rule (refinement, baseline)."""
+
+    NOT_CERTIFIED = 'not_certified'
+    """A shortcut's answer violates a constraint, so it is not the optimum."""
+
+    NOT_CONVERGED = 'not_converged'
+    """An iterative method stopped at its iteration cap before its stopping rule held."""
+
+    INFEASIBLE = 'infeasible'
+    """No trajectory satisfies the constraints."""
+
+    INACCURATE = 'inaccurate'
+    """The solver stopped before it could certify an optimum."""
+
+    TIME_LIMIT = 'time_limit'
+    """The time limit was hit."""
+
+    ITERATION_LIMIT = 'iteration_limit'
+    """The solver's iteration limit was hit."""
+
+    SOLVER_ERROR = 'solver_error'
+    """The solver failed (numerical trouble, or an exception)."""
+
+    @property
+    def success(self):
+        """Tell whether a plan with this status may be published."""
+        return self in (Status.OPTIMAL, Status.CONVERGED)
+
+    @property
+    def limit(self):
+        """Tell whether a solver limit ended the plan (then no fallback is tried)."""
+        return self in (Status.TIME_LIMIT, Status.ITERATION_LIMIT)
+
+
+class PlanningError(RuntimeError):
+    """A plan did not succeed (raised by :meth:`PlanResult.raise_for_status`)."""
+
+
+@dataclasses.dataclass
+class PlanResult:
+    """
+    The outcome of one plan.
+
+    Attributes
+    ----------
+    trajectory : numpy.ndarray, shape (T, N, d), or None
+        The planned shapes, start first and target last; None when the plan failed.
+    status : Status
+        How the plan ended; ``status.success`` says whether it may be used.
+    reason : str
+        The status in words, with the figures that explain a failure.
+    solve_time : float
+        Wall time (s) of the planning call.
+    cable_length : float
+        L (m), the length the length errors are measured against.
+    segment_length : float
+        l0 (m), the bound on every segment.
+    solve_path : str
+        Which solve path (or method) gave the answer.
+    compiled : bool
+        True when this call built a solver's problem (its first use for this size and weights).
+    gap : float
+        An upper bound on objective - optimum, in the objective's units, where the path
+        certifies one (0 for the exact closed form); NaN where it does not (yet).
+    iterations : int
+        Iterations of an iterative method (0 for a direct one).
+
+    """
+
+    trajectory: object
+    status: Status
+    reason: str
+    solve_time: float
+    cable_length: float
+    segment_length: float
+    solve_path: str = ''
+    compiled: bool = False
+    gap: float = float('nan')
+    iterations: int = 0
+
+    @property
+    def success(self):
+        """Tell whether the plan succeeded and holds a trajectory."""
+        return self.status.success and self.trajectory is not None
+
+    @property
+    def length_errors(self):
+        """Return the length error of every planned shape, an array of shape (T,)."""
+        return shapes.length_error(self.trajectory, self.cable_length)
+
+    @property
+    def max_length_error(self):
+        """Return the paper's 'max error': the largest length error over all T shapes (m)."""
+        return float(self.length_errors.max())
+
+    @property
+    def smoothness(self):
+        """Return the smoothness S of the planned trajectory."""
+        return shapes.smoothness(self.trajectory)
+
+    def raise_for_status(self):
+        """Raise :class:`PlanningError` with the reason unless the plan succeeded."""
+        if not self.success:
+            raise PlanningError(f'plan failed ({self.status.value}): {self.reason}')
+        return self
+
+
+def failure(status, reason, cable_length=float('nan'), segment_length=float('nan'),
+            solve_time=0.0, solve_path=''):
+    """Return a failed :class:`PlanResult` (no trajectory) with its status and reason."""
+    return PlanResult(trajectory=None, status=status, reason=reason, solve_time=solve_time,
+                      cable_length=cable_length, segment_length=segment_length,
+                      solve_path=solve_path)

@@ -1,0 +1,43 @@
+"""
+The package's ROS interface in one place: node names, topic names, QoS profiles, status names.
+
+Every node and tool takes its names from here, so a tool that only sends a target (send_target)
+loads rclpy's QoS module and no solver.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+PLANNER_NODE = 'scope_planner'
+MOCK_GRIPPER_NODE = 'mock_gripper'
+
+CURRENT_SHAPE = 'current_shape'
+TARGET_SHAPE = 'target_shape'
+PLANNED_TRAJECTORY = 'planned_trajectory'
+GRIPPER_TRAJECTORY = 'gripper_trajectory'
+PLANNED_SHAPES = 'planned_shapes'
+DIAGNOSTICS = '/diagnostics'
+LEFT_GRIPPER = 'left_gripper'
+RIGHT_GRIPPER = 'right_gripper'
+GRIPPERS = (LEFT_GRIPPER, RIGHT_GRIPPER)
+"""The grippers holding node 0 and node N-1, in that order."""
+
+
+def waypoint_topic(side):
+    """Return the topic of one gripper's streamed waypoints."""
+    return f'{side}/waypoint'
+
+
+PLAN_STATUS = f'{PLANNER_NODE}: plan'
+"""Name of the one diagnostic status each target gets."""
+
+STATE_STATUS = f'{PLANNER_NODE}: state'
+"""Name of the planner's 1 Hz state status."""
+
+LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""A plan that late subscribers need: reliable, transient local, the last one kept."""
+
+RELIABLE = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE)
+"""Requests, statuses and waypoints."""

@@ -1,0 +1,36 @@
+"""The planning methods the planner node offers, by their ``method`` parameter name (no ROS)."""
+
+from scope_ros import baseline
+from scope_ros.core.planner import Planner
+
+METHODS = ('scope', 'scope_inextensible', 'energy')
+"""``scope``: SCOPE's convex problem; ``scope_inextensible``: SCOPE refined to exact segment
+lengths; ``energy``: the energy-based baseline (planar; seconds per plan)."""
+
+
+class Methods:
+    """
+    Plans a :class:`scope_ros.ros.worker.Job` with the method its settings name.
+
+    Attributes
+    ----------
+    planner : scope_ros.core.Planner
+        SCOPE's built problems, kept between plans.
+
+    """
+
+    def __init__(self):
+        self.planner = Planner()
+
+    def solve(self, job):
+        """Return the job's :class:`scope_ros.core.PlanResult`."""
+        settings, request = job.settings, job.request
+        if settings.method == 'energy':
+            return baseline.plan(request.start, request.target, settings.num_steps)
+        options = {'guide': settings.guide, 'w_smooth': settings.w_smooth,
+                   'w_guide': settings.w_guide, 'cable_length': request.cable_length,
+                   'time_limit': settings.solver_time_limit or None}
+        if settings.method == 'scope_inextensible':
+            return self.planner.plan_inextensible(request.start, request.target,
+                                                  settings.num_steps, **options)
+        return self.planner.plan(request.start, request.target, settings.num_steps, **options)

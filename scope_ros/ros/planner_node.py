@@ -1,0 +1,354 @@
+"""
+The SCOPE planning node (``ros2 run scope_ros planner``): shapes in, timed plans out.
+
+Subscribes ``current_shape`` and ``target_shape`` (nav_msgs/Path). Every target is planned from
+the latest current shape; the plan goes out as ``planned_trajectory`` (latched),
+``planned_shapes`` (RViz), ``gripper_trajectory``, and as waypoints streamed on
+``left_gripper/waypoint`` and ``right_gripper/waypoint`` one step at a time. The outcome of every
+request, planned or refused and why, goes to ``/diagnostics`` and the log.
+
+The node converts and publishes; the queue, the solver thread and the stream's slots are
+:mod:`scope_ros.ros.worker`'s, the methods :mod:`scope_ros.ros.methods`'.
+"""
+
+import dataclasses
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from scope_ros.core import guides, request
+from scope_ros.core.shapes import ShapeError
+from scope_ros.ros import interface, messages, runner
+from scope_ros.ros.interface import LATCHED, RELIABLE
+from scope_ros.ros.methods import METHODS, Methods
+from scope_ros.ros.parameters import declare, Spec
+from scope_ros.ros.worker import Job, PlanWorker, Replan, replan_latency, Settings, Stream
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+NODE_NAME = interface.PLANNER_NODE
+
+PARAMETERS = (
+    Spec('num_points', 20, 'N: nodes per shape; inputs of another size are resampled to it',
+         3, 500),
+    Spec('num_steps', 20, 'T: shapes per plan, start and target included', 3, 500),
+    Spec('step_duration', 0.5, 'seconds between planned shapes (and streamed waypoints)',
+         0.001, 60.0),
+    Spec('w_smooth', 1.0, 'w1: weight of the smoothness term S', 1e-6, 1e6),
+    Spec('w_guide', 0.1, 'w2: weight of the guide term M', 0.0, 1e6),
+    Spec('length_tolerance', 0.01,
+         'largest difference (m) between the target length and the cable length', 0.0, 1.0),
+    Spec('guide', 'linear', 'SCOPE guide: linear (interpolation of every node) or angle '
+         '(segment angles turned from start to target)', choices=tuple(guides.GUIDES)),
+    Spec('method', 'scope', 'planning method: scope (the convex problem), scope_inextensible '
+         '(SCOPE, then convex refinements to every segment at its length) or energy (the '
+         'energy-based baseline, for comparison; planar, seconds per plan)', choices=METHODS),
+    Spec('solver_time_limit', 0.0, 'Clarabel time limit per plan (s); 0 = none; hitting it '
+         'is a failure', 0.0, 3600.0),
+    Spec('planar_tolerance', 0.001, 'largest distance (m) of any input point from the '
+         "cable's plane (the current shape's z)", 0.0, 10.0),
+    Spec('dimension', 2, "2: plan in the cable's plane (input z must be constant); 3: plan in "
+         'space (Path z used; gripper orientation from the end tangents)', 2, 3),
+    Spec('replan_rate', 0.0, 'closed loop: while a plan streams, replan from the latest '
+         'current_shape to its target over the remaining steps this often (Hz); 0 = off',
+         0.0, 100.0),
+)
+
+
+class PlannerNode(Node):
+    """
+    Plans every target from the latest current shape and streams the grippers' waypoints.
+
+    Threads: the executor's callbacks validate requests (so a bad one is refused at once) and
+    publish; the :class:`~scope_ros.ros.worker.PlanWorker` solves on its own thread, so a long
+    solve does not hold up current shapes, new targets or the state status. A finished job
+    comes back to the executor through a guard condition; publishing plans and streaming their
+    waypoints share one mutually exclusive callback group, so a preempted stream cannot send
+    after its successor started.
+
+    Parameters
+    ----------
+    solver : object, optional
+        What solves a job: ``solver.solve(job) -> PlanResult``; :class:`Methods` by default.
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (context, parameter_overrides, cli_args ...).
+
+    """
+
+    def __init__(self, solver=None, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        declare(self, PARAMETERS)
+        self.solver = solver or Methods()
+        self._lock = threading.Lock()
+        self._current = None                 # (Path message, receive time)
+        self.plan = None
+        self.requests = 0
+        self.plans = 0
+        self.replans = 0
+        self.replan_latency = None
+        self._stream = None
+        self._generation = 0
+        self._stream_timers = []
+        self._plan_group = MutuallyExclusiveCallbackGroup()
+
+        self.trajectory_pub = self.create_publisher(
+            MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY, LATCHED)
+        self.gripper_pub = self.create_publisher(
+            MultiDOFJointTrajectory, interface.GRIPPER_TRAJECTORY, LATCHED)
+        self.markers_pub = self.create_publisher(MarkerArray, interface.PLANNED_SHAPES, LATCHED)
+        self.waypoint_pubs = [self.create_publisher(PoseStamped, interface.waypoint_topic(side),
+                                                    RELIABLE) for side in interface.GRIPPERS]
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS,
+                                                     RELIABLE)
+        # Best effort accepts both reliable and best-effort publishers (e.g. a perception
+        # node using sensor QoS); only the latest shape matters.
+        self.create_subscription(Path, interface.CURRENT_SHAPE, self._on_current,
+                                 qos_profile_sensor_data)
+        self.create_subscription(Path, interface.TARGET_SHAPE, self._on_target, RELIABLE)
+        self.create_timer(1.0, self._report_state)
+        self._solved_signal = self.create_guard_condition(self._on_solved,
+                                                          callback_group=self._plan_group)
+        self.worker = PlanWorker(self.solver.solve, self._solved_signal.trigger)
+        self.get_logger().info('SCOPE planner ready: waiting for current_shape and target_shape')
+
+    def param(self, name):
+        """Return the current value of a parameter."""
+        return self.get_parameter(name).value
+
+    @property
+    def streaming(self):
+        """Tell whether a plan's waypoints are going out."""
+        return self._stream is not None
+
+    def current_shape(self):
+        """Return the latest current shape's points (M, 3), or None before the first."""
+        with self._lock:
+            current = self._current
+        return None if current is None else messages.path_to_points(current[0])
+
+    def destroy_node(self):
+        """Stop the solver thread, then destroy the node."""
+        self.worker.close(timeout=30.0)
+        return super().destroy_node()
+
+    # --- inputs (executor thread) -------------------------------------------------------------
+
+    def _on_current(self, msg):
+        with self._lock:
+            self._current = (msg, self.get_clock().now())
+
+    def _on_target(self, msg):
+        with self._lock:
+            self.requests += 1
+            request_id = self.requests
+            current = self._current
+        try:
+            job = self._job(request_id, msg, None if current is None else current[0])
+        except ValueError as error:  # ShapeError included: the request cannot be planned
+            self._report(request_id, DiagnosticStatus.ERROR, f'rejected: {error}')
+            return
+        except Exception as error:  # noqa: B902 - a bad message must not kill the planner
+            self._report(request_id, DiagnosticStatus.ERROR,
+                         f'rejected: cannot read the target: {type(error).__name__}: {error}')
+            return
+        replaced = self.worker.submit(job)
+        if replaced is not None:
+            self._report_superseded(replaced)
+
+    def _job(self, request_id, target_msg, current):
+        """Validate a request against the current shape and snapshot the parameters for it."""
+        if current is None:
+            raise ShapeError('no current_shape received yet: nothing to plan from')
+        dimension = self.param('dimension')
+        if dimension == 3 and self.param('method') == 'energy':
+            raise ShapeError('method energy is planar: set dimension to 2, or use scope')
+        prepared = request.prepare(
+            messages.path_to_points(current), messages.path_to_points(target_msg),
+            self.param('num_points'), self.param('length_tolerance'),
+            self.param('planar_tolerance'), current.header.frame_id,
+            target_msg.header.frame_id, dimension)
+        settings = Settings.from_values({spec.name: self.param(spec.name)
+                                         for spec in PARAMETERS})
+        return Job(request_id, prepared, settings,
+                   target_msg.header.frame_id or current.header.frame_id)
+
+    # --- outputs (executor thread, plan group) ------------------------------------------------
+
+    def _on_solved(self):
+        for outcome in self.worker.take():
+            if outcome.superseded:
+                self._report_superseded(outcome.job)
+            elif outcome.job.is_replan:
+                self._on_replanned(outcome.job, outcome.result)
+            else:
+                self._on_planned(outcome.job, outcome.result)
+
+    def _on_planned(self, job, result):
+        values = [('solve_time_s', f'{result.solve_time:.6f}'),
+                  ('status', result.status.value), ('method', job.settings.method),
+                  ('solve_path', result.solve_path), ('compiled', result.compiled)]
+        if not result.success:
+            self._report(job.request_id, DiagnosticStatus.ERROR,
+                         f'solver failed: {result.status.value}: {result.reason}', values)
+            return
+        self._stop_stream()
+        with self._lock:
+            self.plan = result
+            self.plans += 1
+            self._generation += 1
+        stamp_ns = self.get_clock().now().nanoseconds
+        self._publish_plan(result, job, stamp_ns)
+        self._stream = Stream.of(result, job, stamp_ns, self._generation)
+        self._send_waypoint()
+        if self._stream is not None:
+            self._stream_timers.append(self.create_timer(
+                job.settings.step_duration, self._send_waypoint, callback_group=self._plan_group))
+            rate = self.param('replan_rate')
+            if rate > 0.0:
+                self._stream_timers.append(self.create_timer(
+                    1.0 / rate, self._replan, callback_group=self._plan_group))
+        self._report(job.request_id, DiagnosticStatus.OK, 'planned', values + [
+            ('max_length_error_m', f'{result.max_length_error:.6f}'),
+            ('smoothness', f'{result.smoothness:.6f}'),
+            ('cable_length_m', f'{result.cable_length:.6f}'),
+            ('num_points', result.trajectory.shape[1]),
+            ('num_steps', result.trajectory.shape[0])])
+
+    def _on_replanned(self, job, result):
+        stream = self._stream
+        if stream is None or job.replan.generation != stream.generation:
+            return                          # a newer plan, or the stream ended: too late
+        if not result.success:
+            self.get_logger().warning(f'replan failed, the stream goes on: {result.reason}',
+                                      throttle_duration_sec=1.0)
+            return
+        if not stream.replace(result, job.replan):
+            return                          # solved too late to use
+        with self._lock:
+            self.plan = result
+            self.replans += 1
+            self.replan_latency = replan_latency(job.replan)
+        self._publish_plan(result, job, job.replan.step0_due_ns)
+
+    def _replan(self):
+        """Queue a replan of the streaming plan from the latest current shape (closed loop)."""
+        stream = self._stream
+        slot = None if stream is None or self.worker.busy else stream.replan_slot()
+        if slot is None:
+            return                          # nothing streaming, replanned this step, or busy
+        step0_due_ns, num_steps = slot
+        with self._lock:
+            current = self._current[0]
+        active = stream.job
+        prepared = active.request
+        target = prepared.target
+        if target.shape[1] == 2:
+            target = np.column_stack([target, np.full(len(target), prepared.plane_z)])
+        try:
+            replanned = request.prepare(
+                messages.path_to_points(current), target, len(prepared.target),
+                active.settings.length_tolerance, active.settings.planar_tolerance,
+                current.header.frame_id, active.frame_id, prepared.target.shape[1])
+        except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
+            self.get_logger().warning(f'no replan: {error}', throttle_duration_sec=1.0)
+            return
+        settings = dataclasses.replace(active.settings, num_steps=num_steps)
+        self.worker.offer_replan(Job(active.request_id, replanned, settings, active.frame_id,
+                                     Replan(stream.generation, step0_due_ns,
+                                            time.perf_counter())))
+
+    def _publish_plan(self, result, job, stamp_ns):
+        """Publish the plan's messages stamped ``stamp_ns``."""
+        step = job.settings.step_duration
+        header = Header(frame_id=job.frame_id, stamp=messages.time_from_nanoseconds(stamp_ns))
+        z = job.request.plane_z
+        trajectory = result.trajectory
+        self.trajectory_pub.publish(messages.trajectory_to_msg(trajectory, header, step, z))
+        self.gripper_pub.publish(
+            messages.gripper_trajectory_to_msg(trajectory, header, step, z))
+        self.markers_pub.publish(messages.shapes_to_markers(trajectory, header, z))
+
+    def _stop_stream(self):
+        # A new plan replaces the stream of the old one: no stale waypoint after the switch.
+        for timer in self._stream_timers:
+            timer.cancel()
+            self.destroy_timer(timer)
+        self._stream_timers = []
+        self._stream = None
+
+    def _send_waypoint(self):
+        stream = self._stream
+        if stream is None:
+            return
+        waypoint = stream.take()
+        # Each waypoint is stamped with the time it is due, plan stamp + k * step_duration,
+        # so a follower can tell which planned step it belongs to.
+        header = Header(frame_id=stream.job.frame_id,
+                        stamp=messages.time_from_nanoseconds(waypoint.due_ns))
+        for j, publisher in enumerate(self.waypoint_pubs):
+            publisher.publish(messages.waypoint_msg(
+                waypoint.positions[j], waypoint.directions[j], header,
+                stream.job.request.plane_z))
+        if stream.done:
+            self._stop_stream()
+
+    # --- status -------------------------------------------------------------------------------
+
+    def _report_superseded(self, job):
+        self._report(job.request_id, DiagnosticStatus.WARN,
+                     f'superseded: target {job.request_id} was replaced by a newer target '
+                     'before its plan was published')
+
+    def _report(self, request_id, level, message, values=()):
+        text = f'target {request_id}: {message} ' + ' '.join(f'{k}={v}' for k, v in values)
+        # rclpy refuses a logging call site that changes severity: one call per severity.
+        if level == DiagnosticStatus.OK:
+            self.get_logger().info(text)
+        elif level == DiagnosticStatus.WARN:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().error(text)
+        self._publish_status(interface.PLAN_STATUS, level, message,
+                             [('request', request_id)] + list(values))
+
+    def _report_state(self):
+        # Like diagnostic_updater's 1 Hz status: whether the planner can plan right now.
+        with self._lock:
+            current = self._current
+            values = [('requests', self.requests), ('plans', self.plans),
+                      ('replans', self.replans),
+                      ('last_replan_latency_s', 'none' if self.replan_latency is None
+                       else f'{self.replan_latency:.6f}'),
+                      ('solving', self.worker.busy), ('streaming', self.streaming)]
+        if current is None:
+            self._publish_status(interface.STATE_STATUS, DiagnosticStatus.WARN,
+                                 'waiting for current_shape', values)
+            return
+        age = (self.get_clock().now() - current[1]).nanoseconds * 1e-9
+        self._publish_status(interface.STATE_STATUS, DiagnosticStatus.OK, 'ready', values + [
+            ('current_shape_points', len(current[0].poses)),
+            ('current_shape_age_s', f'{age:.3f}')])
+
+    def _publish_status(self, name, level, message, values):
+        status = messages.diagnostic_status(name, level, message, values,
+                                            hardware_id=self.get_fully_qualified_name())
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(array)
+
+
+def main(args=None):
+    """Run the planner node until shut down."""
+    return runner.run(PlannerNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

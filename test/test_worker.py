@@ -1,0 +1,152 @@
+"""The planner's queue and waypoint stream without ROS (scope_ros.ros.worker)."""
+
+import threading
+
+from helpers import Collector, WAIT
+import numpy as np
+import pytest
+from scope_ros.core import plan, prepare, Status
+from scope_ros.ros.worker import Job, PlanWorker, Replan, Settings, Stream
+from scope_ros.sim import tasks
+
+SETTINGS = Settings(num_steps=6, step_duration=0.1, w_smooth=1.0, w_guide=0.1, guide='linear',
+                    method='scope', solver_time_limit=0.0, length_tolerance=0.01,
+                    planar_tolerance=0.001)
+
+
+def job(request_id, replan=None):
+    start, target = tasks.task('QSW->HSW', 8)
+    return Job(request_id, prepare(start, target, 8, 0.01), SETTINGS, 'world', replan)
+
+
+class Gate:
+    """A solver that holds every job until released, and records what it solved."""
+
+    def __init__(self):
+        self.entered = Collector()
+        self.release = threading.Event()
+
+    def solve(self, job):
+        self.entered(job)
+        assert self.release.wait(WAIT)
+        request = job.request
+        return plan(request.start, request.target, job.settings.num_steps)
+
+
+@pytest.fixture
+def gate():
+    return Gate()
+
+
+@pytest.fixture
+def worker(gate):
+    done = threading.Event()
+    worker = PlanWorker(gate.solve, done.set)
+    worker.done = done
+    yield worker
+    gate.release.set()
+    worker.close(WAIT)
+
+
+def test_a_request_waiting_behind_a_solve_is_replaced_by_a_newer_one(worker, gate):
+    assert worker.submit(job(1)) is None
+    assert gate.entered.wait_for()                      # 1 is being solved
+    assert worker.submit(job(2)) is None                # 2 waits
+    replaced = worker.submit(job(3))                    # 3 replaces it
+    assert replaced.request_id == 2
+    gate.release.set()
+    assert worker.done.wait(WAIT)
+    outcomes = []
+    while len(outcomes) < 2:
+        assert worker.done.wait(WAIT)
+        worker.done.clear()
+        outcomes += worker.take()
+    # 1 finished while 3 waited: superseded; 3 is planned.
+    assert [(o.job.request_id, o.superseded) for o in outcomes] == [(1, True), (3, False)]
+    assert outcomes[1].result.status is Status.OPTIMAL
+
+
+def test_a_replan_is_queued_only_when_the_solver_is_idle(worker, gate):
+    replan = job(1, Replan(generation=1, step0_due_ns=0, queued_at=0.0))
+    worker.submit(job(1))
+    assert gate.entered.wait_for()
+    assert worker.busy and not worker.offer_replan(replan)
+    gate.release.set()
+    assert worker.done.wait(WAIT)
+    # An outcome not yet taken counts as busy too: a replan must not overtake it.
+    assert not worker.offer_replan(replan)
+    assert [o.job.request_id for o in worker.take()] == [1]
+    assert worker.offer_replan(replan)
+
+
+def test_a_replan_overtaken_by_a_request_is_dropped_without_a_report(worker, gate):
+    assert worker.offer_replan(job(1, Replan(generation=1, step0_due_ns=0, queued_at=0.0)))
+    assert gate.entered.wait_for()                      # the replan is being solved
+    assert worker.submit(job(2)) is None
+    gate.release.set()
+    outcomes = []
+    while not outcomes:
+        assert worker.done.wait(WAIT)
+        worker.done.clear()
+        outcomes += worker.take()
+    assert [(o.job.request_id, o.job.is_replan, o.superseded) for o in outcomes] == [
+        (2, False, False)]
+
+
+def test_a_solver_exception_becomes_a_solver_error_result():
+    done = threading.Event()
+
+    def broken(_):
+        raise np.linalg.LinAlgError('singular matrix')
+    worker = PlanWorker(broken, done.set)
+    try:
+        worker.submit(job(7))
+        assert done.wait(WAIT)
+        (outcome,) = worker.take()
+        assert outcome.result.status is Status.SOLVER_ERROR
+        assert outcome.result.reason == 'LinAlgError: singular matrix'
+    finally:
+        worker.close(WAIT)
+
+
+def stream(num_steps=6, step_ns=100):
+    trajectory = plan(*tasks.task('QSW->HSW', 8), num_steps).trajectory
+    result = plan(*tasks.task('QSW->HSW', 8), num_steps)
+    return Stream.of(result, job(1), stamp_ns=1000, generation=1), trajectory
+
+
+def test_a_stream_sends_each_step_in_its_slot():
+    s, trajectory = stream()
+    sent = []
+    while not s.done:
+        sent.append(s.take())
+    assert [w.step for w in sent] == list(range(6))
+    assert [w.due_ns for w in sent] == [1000 + k * 100_000_000 for k in range(6)]
+    np.testing.assert_array_equal([w.positions[1] for w in sent], trajectory[:, -1])
+
+
+def test_a_replan_continues_the_stream_in_its_slots():
+    s, _ = stream()
+    for _ in range(3):
+        s.take()                                        # steps 0, 1, 2 are out
+    step0_due, num_steps = s.replan_slot()
+    # The grippers head for step 2 now: the replan starts there, over the 4 steps left.
+    assert step0_due == 1000 + 2 * 100_000_000 and num_steps == 4
+    moved = plan(*tasks.task('QSW->HSW', 8), 4)
+    assert s.replace(moved, Replan(1, step0_due, 0.0))
+    assert s.fresh and s.replan_slot() is None          # one replan per step
+    waypoint = s.take()
+    # Slot 3 gets the replan's step 1.
+    assert waypoint.due_ns == 1000 + 3 * 100_000_000
+    np.testing.assert_array_equal(waypoint.positions[1], moved.trajectory[1, -1])
+
+
+def test_a_replan_solved_after_its_last_slot_is_not_used():
+    s, _ = stream()
+    for _ in range(2):
+        s.take()
+    step0_due, _ = s.replan_slot()
+    for _ in range(3):
+        s.take()                                        # the stream went on meanwhile
+    late = plan(*tasks.task('QSW->HSW', 8), 3)          # covers only slots 1..3 from step0
+    assert not s.replace(late, Replan(1, step0_due, 0.0))

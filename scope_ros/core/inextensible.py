@@ -20,7 +20,7 @@ is formed once per size and weights; the KKT system reduces to the Schur complem
 """
 
 import numpy as np
-import scipy.linalg
+from scipy.linalg import lapack
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -33,8 +33,8 @@ SEGMENT_TOLERANCE = 1e-5
 MAX_ITERATIONS = 60
 """Iterations at the most; a refinement that has not converged then is a failure."""
 
-DENSE_SCHUR_LIMIT = 3000
-"""Largest number of constraints solved through the dense Schur complement (else sparse KKT)."""
+BAND_LIMIT = 25_000_000
+"""Largest band (entries) of the Schur complement factorised as a band (else the sparse KKT)."""
 
 
 class InextensibleProblem:
@@ -54,8 +54,10 @@ class InextensibleProblem:
         unguided = np.linalg.inv(2.0 * w_smooth * laplacian)
         self._inverse = np.stack([unguided] + [guided] * (N - 2) + [unguided])  # (N, n, n)
         m = n * (N - 1)
-        self._dense = m <= DENSE_SCHUR_LIMIT
-        if not self._dense:
+        self._dense = m * 2 * n <= BAND_LIMIT
+        if self._dense:
+            self._band_index = _schur_band_index(N - 1, n)
+        else:
             self._hessian = (self.form.P + sp.triu(self.form.P, k=1).T).tocsc()
 
     def _solve_h(self, v):
@@ -76,13 +78,18 @@ class InextensibleProblem:
         diagonal = (inv[:-1] + inv[1:]) * np.einsum('tjk,sjk->jts', unit, unit)
         off = -inv[1:-1] * np.einsum('tjk,sjk->jts', unit[:, :-1], unit[:, 1:])
         n, segments = T - 2, N - 1
-        schur = np.zeros((segments, n, segments, n))
-        j = np.arange(segments)
-        schur[j, :, j, :] = diagonal
-        schur[j[:-1], :, j[:-1] + 1, :] = off
-        schur[j[:-1] + 1, :, j[:-1], :] = off.transpose(0, 2, 1)
-        factor = scipy.linalg.cho_factor(schur.reshape(segments * n, segments * n))
-        lam = scipy.linalg.cho_solve(factor, residual.T.ravel()).reshape(segments, n).T
+        # Block tridiagonal in segment-major order: a band of 2n - 1 super-diagonals.
+        rows_d, cols_d, pick, rows_o, cols_o = self._band_index
+        band = np.zeros((2 * n, segments * n))
+        band[rows_d, cols_d] = diagonal[:, pick[0], pick[1]].ravel()
+        band[rows_o, cols_o] = off.ravel()
+        factor, info = lapack.dpbtrf(band, lower=0)
+        if info != 0:
+            raise np.linalg.LinAlgError(
+                f'the Schur complement is not positive definite (LAPACK info {info}): the '
+                'linearised length constraints are degenerate')
+        lam, _ = lapack.dpbtrs(factor, residual.T.ravel(), lower=0)
+        lam = lam.reshape(segments, n).T
         weighted = unit * lam[..., None]                                        # (T-2, N-1, d)
         c_t_lam = np.zeros((T - 2, N, d))
         c_t_lam[:, :-1] -= weighted
@@ -145,3 +152,22 @@ class InextensibleProblem:
             x = self._step(q, unit, rest_length)
         out = np.concatenate([start[None], x, target[None]])
         return out, iterations, converged
+
+
+def _schur_band_index(segments, n):
+    """
+    Return where the Schur complement's blocks go in LAPACK's upper band storage.
+
+    Row and column (j, t) is j n + t; block (j, j) is stored on and above the diagonal, block
+    (j, j + 1) entirely above it, 2n - 1 super-diagonals in all.
+    """
+    u = 2 * n - 1
+    upper_t, upper_s = np.triu_indices(n)
+    j = np.arange(segments)[:, None]
+    rows_d = np.broadcast_to(u + upper_t - upper_s, (segments, len(upper_t))).ravel()
+    cols_d = (j * n + upper_s).ravel()
+    t, s = np.meshgrid(np.arange(n), np.arange(n), indexing='ij')
+    k = np.arange(segments - 1)[:, None, None]
+    rows_o = np.broadcast_to(u + t - n - s, (segments - 1, n, n)).ravel()
+    cols_o = ((k + 1) * n + s).ravel()
+    return rows_d, cols_d, (upper_t, upper_s), rows_o, cols_o

@@ -13,4 +13,5 @@ mock_gripper:
     cable_model: ideal        # ideal (takes the planned shape) or elastic_rod
     stretch_stiffness: 4849.1 # elastic rod: K_s * l_s (N), the baseline's
     bend_stiffness: 0.0447    # elastic rod: K_b * l_s (N m^2), the baseline's
+    rod_subdivisions: 3       # elastic rod: links per cable segment
     workspace: [-10.0, 10.0, -10.0, 10.0]  # xmin, xmax, ymin, ymax (m) the grippers reach

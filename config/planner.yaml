@@ -8,7 +8,9 @@ scope_planner:
     w_guide: 0.1            # w2: guide weight (the paper advises w1 >> w2)
     length_tolerance: 0.01  # m: largest target-length difference accepted
     guide: linear           # SCOPE guide: linear or angle
-    method: scope           # scope, scope_inextensible, or energy (the baseline)
+    method: scope           # scope, scope_inextensible, scope_physical, or energy (the baseline)
+    rod_subdivisions: 3     # scope_physical: links per cable segment of the planner's rod
+    reach_tolerance: 0.005  # m: predicted final error beyond which the status warns
     solver_time_limit: 0.0  # s per plan; 0 = no limit
     planar_tolerance: 0.001 # m: largest distance of any point from the cable's plane
     dimension: 2            # 2: in the cable's plane; 3: in space

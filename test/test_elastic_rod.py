@@ -18,10 +18,14 @@ def test_the_rod_is_clamped_by_the_grippers_and_settles_at_equilibrium():
     left, right = GripperPose(np.array([0.05, 0.0]), 0.6), GripperPose(np.array([0.55, 0.0]),
                                                                        -0.6)
     shape = rod.update(left, right)
-    np.testing.assert_allclose(shape[[0, 1, -2, -1]], rod.clamp(left, right))
-    np.testing.assert_allclose(shapes.segment_lengths(shape[:2]), rod.rest_length)
-    grad = rod.rod.energy(shape)[1][2:-2]
-    assert np.abs(grad).max() < 1e-3 * np.abs(rod.rod.energy(straight() * 0.9)[1]).max()
+    l_s = 0.7 / 9
+    clamped = [left.position, left.position + l_s * np.array([np.cos(0.6), np.sin(0.6)]),
+               right.position - l_s * np.array([np.cos(-0.6), np.sin(-0.6)]), right.position]
+    np.testing.assert_allclose(shape[[0, 1, -2, -1]], clamped, rtol=0, atol=1e-15)
+    # At rest: the free nodes feel (almost) no force, against one of 500 N in a squeezed rod.
+    force = rod.rod.gradient(rod.nodes)[2:-2]
+    assert np.abs(force).max() < 1e-5
+    assert np.abs(rod.rod.gradient(rod.rod.refine(straight() * 0.9))).max() > 100.0
     # Pushing the ends together bows the rod (it does not compress): it stays near its length.
     assert shape[:, 1].max() > 0.05
     assert abs(shapes.length(shape) - 0.7) < 1e-3

@@ -1,9 +1,10 @@
 """
 The layers by folder, measured: what importing each one loads, in a fresh interpreter.
 
-Dependency direction: tools -> ros -> {baseline, sim} -> rod -> core, never back. Every module
-of a layer is imported; a layer may load its own and lower layers only, and the libraries its
-row allows.
+Dependency direction: tools -> ros -> {baseline, physical, sim} -> rod -> core, never back.
+Every module
+of a layer is imported; a layer may load its own and lower layers only, and the libraries
+its row allows.
 """
 
 import json
@@ -15,14 +16,15 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-LAYERS = ('core', 'rod', 'baseline', 'sim', 'ros', 'tools')
+LAYERS = ('core', 'rod', 'baseline', 'physical', 'sim', 'ros', 'tools')
 BELOW = {
     'core': (),
     'rod': ('core',),
     'baseline': ('core', 'rod'),
+    'physical': ('core', 'rod'),
     'sim': ('core', 'rod'),
-    'ros': ('core', 'rod', 'baseline', 'sim'),
-    'tools': ('core', 'rod', 'baseline', 'sim', 'ros'),
+    'ros': ('core', 'rod', 'baseline', 'physical', 'sim'),
+    'tools': ('core', 'rod', 'baseline', 'physical', 'sim', 'ros'),
 }
 MESSAGES = ('std_msgs', 'geometry_msgs', 'nav_msgs', 'trajectory_msgs', 'visualization_msgs',
             'diagnostic_msgs', 'sensor_msgs', 'builtin_interfaces', 'rcl_interfaces')
@@ -30,6 +32,7 @@ FORBIDDEN = {
     'core': ('rclpy', 'matplotlib') + MESSAGES,
     'rod': ('cvxpy', 'clarabel', 'rclpy', 'matplotlib') + MESSAGES,
     'baseline': ('cvxpy', 'clarabel', 'rclpy', 'matplotlib') + MESSAGES,
+    'physical': ('rclpy', 'matplotlib') + MESSAGES,
     'sim': ('cvxpy', 'clarabel', 'rclpy', 'matplotlib') + MESSAGES,
     'ros': ('matplotlib',),
     'tools': (),

@@ -143,7 +143,8 @@ class EnergyResult:
                           status=self.status, reason=self.reason, solve_time=self.solve_time,
                           cable_length=self.cable_length,
                           segment_length=self.cable_length / (self.target.shape[0] - 1),
-                          solve_path='energy', iterations=self.iterations)
+                          solve_path='energy', iterations=self.iterations,
+                          final_error=self.final_error[0])
 
     def trajectory(self, num_steps):
         """Return the state sequence resampled to T shapes, (T, N, 2), to compare with SCOPE."""

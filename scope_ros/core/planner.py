@@ -121,7 +121,8 @@ class Planner:
                           cable_length=first.cable_length,
                           segment_length=first.segment_length,
                           solve_path=f'{first.solve_path}+inextensible({iterations})',
-                          compiled=first.compiled, iterations=iterations)
+                          compiled=first.compiled, iterations=iterations,
+                          final_error=0.0 if converged else float('nan'))
 
 
 _DEFAULT = Planner()

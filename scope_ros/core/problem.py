@@ -149,4 +149,5 @@ class ScopeProblem:
                           solve_time=time.perf_counter() - began,
                           cable_length=instance.cable_length,
                           segment_length=instance.segment_length, solve_path=used,
-                          compiled=compiled, gap=outcome.gap if success else float('nan'))
+                          compiled=compiled, gap=outcome.gap if success else float('nan'),
+                          final_error=0.0 if success else float('nan'))

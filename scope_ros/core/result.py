@@ -85,6 +85,10 @@ class PlanResult:
         certifies one (0 for the exact closed form); NaN where it does not (yet).
     iterations : int
         Iterations of an iterative method (0 for a direct one).
+    final_error : float
+        Mean node distance (m) from the last planned shape to the target: 0 where the target
+        is a hard constraint (SCOPE), the predicted distance where it is not (scope_physical,
+        the baseline); NaN when the plan failed.
 
     """
 
@@ -98,6 +102,7 @@ class PlanResult:
     compiled: bool = False
     gap: float = float('nan')
     iterations: int = 0
+    final_error: float = float('nan')
 
     @property
     def success(self):

@@ -2,10 +2,15 @@
 
 from scope_ros import baseline
 from scope_ros.core.planner import Planner
+from scope_ros.physical import PhysicalPlanner
 
-METHODS = ('scope', 'scope_inextensible', 'energy')
+METHODS = ('scope', 'scope_inextensible', 'scope_physical', 'energy')
 """``scope``: SCOPE's convex problem; ``scope_inextensible``: SCOPE refined to exact segment
-lengths; ``energy``: the energy-based baseline (planar; seconds per plan)."""
+lengths; ``scope_physical``: gripper poses whose rod equilibria follow the refined plan (planar);
+``energy``: the energy-based baseline (planar; seconds per plan)."""
+
+PLANAR_METHODS = ('scope_physical', 'energy')
+"""Methods whose rod model is planar."""
 
 
 class Methods:
@@ -21,6 +26,14 @@ class Methods:
 
     def __init__(self):
         self.planner = Planner()
+        self._physical = {}
+
+    def physical(self, subdivisions):
+        """Return the scope_physical planner whose rod has ``subdivisions`` links a segment."""
+        planner = self._physical.get(subdivisions)
+        if planner is None:
+            planner = self._physical[subdivisions] = PhysicalPlanner(self.planner, subdivisions)
+        return planner
 
     def solve(self, job):
         """Return the job's :class:`scope_ros.core.PlanResult`."""
@@ -29,7 +42,11 @@ class Methods:
             return baseline.plan(request.start, request.target, settings.num_steps)
         options = {'guide': settings.guide, 'w_smooth': settings.w_smooth,
                    'w_guide': settings.w_guide, 'cable_length': request.cable_length,
-                   'time_limit': settings.solver_time_limit or None}
+                   'time_limit': settings.solver_time_limit or None,
+                   'warm_start': job.warm_start}
+        if settings.method == 'scope_physical':
+            return self.physical(settings.rod_subdivisions).plan(
+                request.start, request.target, settings.num_steps, **options)
         if settings.method == 'scope_inextensible':
             return self.planner.plan_inextensible(request.start, request.target,
                                                   settings.num_steps, **options)

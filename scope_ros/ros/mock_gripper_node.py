@@ -45,6 +45,8 @@ PARAMETERS = (
          1e-3, 1e9),
     Spec('bend_stiffness', 0.0447, "elastic rod: K_b * l_s (N m^2), the baseline's by default",
          1e-9, 1e6),
+    Spec('rod_subdivisions', 3, "elastic rod: links per cable segment (1: the baseline's rod; "
+         'more: a finer, truer cable)', 1, 10),
     Spec('workspace', [-10.0, 10.0, -10.0, 10.0], 'reachable box of the grippers: xmin, xmax, '
          'ymin, ymax (m); waypoints outside are clamped, with a warning'),
 )
@@ -76,7 +78,8 @@ class MockGripperNode(Node):
         if shape.shape[1] == 3:     # the box bounds x and y; z is free
             workspace = np.vstack([workspace, [-np.inf, np.inf]])
         rod = {'stretch_stiffness': values['stretch_stiffness'],
-               'bend_stiffness': values['bend_stiffness']}
+               'bend_stiffness': values['bend_stiffness'],
+               'subdivisions': values['rod_subdivisions']}
         self.sim = MockGripper(shape, values['max_speed'], values['cable_model'], workspace,
                                **(rod if values['cable_model'] == 'elastic_rod' else {}))
         self.shape_pub = self.create_publisher(Path, interface.CURRENT_SHAPE, RELIABLE)

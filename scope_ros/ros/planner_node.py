@@ -27,7 +27,7 @@ from scope_ros.core import guides, request
 from scope_ros.core.shapes import ShapeError
 from scope_ros.ros import interface, messages, runner
 from scope_ros.ros.interface import LATCHED, RELIABLE
-from scope_ros.ros.methods import METHODS, Methods
+from scope_ros.ros.methods import METHODS, Methods, PLANAR_METHODS
 from scope_ros.ros.parameters import declare, Spec
 from scope_ros.ros.worker import Job, PlanWorker, Replan, replan_latency, Settings, Stream
 from std_msgs.msg import Header
@@ -49,8 +49,15 @@ PARAMETERS = (
     Spec('guide', 'linear', 'SCOPE guide: linear (interpolation of every node) or angle '
          '(segment angles turned from start to target)', choices=tuple(guides.GUIDES)),
     Spec('method', 'scope', 'planning method: scope (the convex problem), scope_inextensible '
-         '(SCOPE, then convex refinements to every segment at its length) or energy (the '
-         'energy-based baseline, for comparison; planar, seconds per plan)', choices=METHODS),
+         '(SCOPE, then convex refinements to every segment at its length), scope_physical '
+         '(gripper poses whose elastic-rod equilibria follow the refined plan: the shapes the '
+         'cable takes; planar) or energy (the energy-based baseline, for comparison; planar, '
+         'seconds per plan)', choices=METHODS),
+    Spec('rod_subdivisions', 3, "scope_physical: links per cable segment of the planner's "
+         'elastic rod (the mock gripper has its own)', 1, 10),
+    Spec('reach_tolerance', 0.005, 'largest predicted distance (m, mean over nodes) between a '
+         "plan's last shape and the target before the status says the target is not a resting "
+         'shape of the cable (WARN)', 0.0, 1.0),
     Spec('solver_time_limit', 0.0, 'Clarabel time limit per plan (s); 0 = none; hitting it '
          'is a failure', 0.0, 3600.0),
     Spec('planar_tolerance', 0.001, 'largest distance (m) of any input point from the '
@@ -168,8 +175,9 @@ class PlannerNode(Node):
         if current is None:
             raise ShapeError('no current_shape received yet: nothing to plan from')
         dimension = self.param('dimension')
-        if dimension == 3 and self.param('method') == 'energy':
-            raise ShapeError('method energy is planar: set dimension to 2, or use scope')
+        method = self.param('method')
+        if dimension == 3 and method in PLANAR_METHODS:
+            raise ShapeError(f'method {method} is planar: set dimension to 2, or use scope')
         prepared = request.prepare(
             messages.path_to_points(current), messages.path_to_points(target_msg),
             self.param('num_points'), self.param('length_tolerance'),
@@ -215,8 +223,14 @@ class PlannerNode(Node):
             if rate > 0.0:
                 self._stream_timers.append(self.create_timer(
                     1.0 / rate, self._replan, callback_group=self._plan_group))
-        self._report(job.request_id, DiagnosticStatus.OK, 'planned', values + [
+        level, message = DiagnosticStatus.OK, 'planned'
+        if result.final_error > job.settings.reach_tolerance:
+            level, message = DiagnosticStatus.WARN, (
+                'planned: the target is not a resting shape of the cable; the closest '
+                f'reachable one is {1e3 * result.final_error:.1f} mm away')
+        self._report(job.request_id, level, message, values + [
             ('max_length_error_m', f'{result.max_length_error:.6f}'),
+            ('predicted_final_error_m', f'{result.final_error:.6f}'),
             ('smoothness', f'{result.smoothness:.6f}'),
             ('cable_length_m', f'{result.cable_length:.6f}'),
             ('num_points', result.trajectory.shape[1]),
@@ -263,7 +277,7 @@ class PlannerNode(Node):
         settings = dataclasses.replace(active.settings, num_steps=num_steps)
         self.worker.offer_replan(Job(active.request_id, replanned, settings, active.frame_id,
                                      Replan(stream.generation, step0_due_ns,
-                                            time.perf_counter())))
+                                            time.perf_counter()), warm_start=self.plan))
 
     def _publish_plan(self, result, job, stamp_ns):
         """Publish the plan's messages stamped ``stamp_ns``."""

@@ -41,6 +41,8 @@ class Settings:
     solver_time_limit: float
     length_tolerance: float
     planar_tolerance: float
+    rod_subdivisions: int
+    reach_tolerance: float
 
     @classmethod
     def from_values(cls, values):
@@ -75,6 +77,8 @@ class Job:
         The frame of the plan's messages.
     replan : Replan or None
         Set for a closed-loop replan.
+    warm_start : PlanResult or None
+        A previous plan for the method to start from (the streaming one, for a replan).
 
     """
 
@@ -83,6 +87,7 @@ class Job:
     settings: Settings
     frame_id: str
     replan: typing.Optional[Replan] = None
+    warm_start: typing.Optional[PlanResult] = None
 
     @property
     def is_replan(self):

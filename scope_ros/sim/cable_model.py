@@ -12,7 +12,8 @@ import dataclasses
 
 import numpy as np
 
-from scope_ros.rod import BEND_STIFFNESS, relax, RodModel, STRETCH_STIFFNESS
+from scope_ros.core import shapes
+from scope_ros.rod.clamped import ClampedRod
 
 
 @dataclasses.dataclass
@@ -75,54 +76,72 @@ class ElasticRod(CableModel):
     """
     A quasi-static discrete elastic rod (planar): the cable settles where its energy is least.
 
-    Energy: ``0.5 K_s sum (|e_i| - l_s)^2 + 0.5 K_b sum (turning angle)^2`` (the energy-based
-    baseline's model, :class:`scope_ros.rod.RodModel`; its stiffnesses are the defaults).
-    Each gripper clamps its end segment: node 0 at the left gripper's position and node 1 one
-    rest length along its yaw; node N-1 at the right gripper's position and node N-2 one rest
-    length behind it along its yaw. Every update minimises the energy over the free nodes
-    (L-BFGS-B, analytic gradient) warm-started from the previous shape, so the cable's history
-    matters as it does for a real one.
+    The rod of :class:`scope_ros.rod.clamped.ClampedRod`: ``subdivisions`` links per cable
+    segment, the baseline's stiffnesses per unit length by default, each gripper clamping one
+    end segment of the cable (node 0 at the left gripper, node 1 one segment length along its
+    yaw; node N-1 at the right gripper, node N-2 one segment behind it). Every update finds the
+    equilibrium with Newton's method started from the previous one, so the cable's history (the
+    branch it buckled into) matters as it does for a real one. The shape it reports is the
+    cable's N nodes (every s-th node of the rod).
 
     Parameters
     ----------
     shape : array_like, shape (N, 2)
-        The initial shape; its length / (N - 1) is the rest length l_s.
-    stretch_stiffness : float
-        K_s * l_s (N); the baseline's 4.8491e3 by default.
-    bend_stiffness : float
-        K_b * l_s (N m^2); the baseline's 0.0447 by default.
+        The initial shape; its length is the rod's length.
+    stretch_stiffness : float, optional
+        k_s = K_s * l (N); the baseline's 4.8491e3 by default.
+    bend_stiffness : float, optional
+        k_b = K_b * l (N m^2); the baseline's 0.0447 by default.
+    subdivisions : int
+        Links per cable segment (1: the baseline's rod).
 
     """
 
-    def __init__(self, shape, stretch_stiffness=None, bend_stiffness=None):
+    def __init__(self, shape, stretch_stiffness=None, bend_stiffness=None, subdivisions=1):
         super().__init__(shape)
         if self._shape.shape[1] != 2 or len(self._shape) < 5:
             raise ValueError('the elastic rod is planar with at least 5 nodes; got a shape of '
                              f'{self._shape.shape}')
-        self.rest_length = float(np.linalg.norm(np.diff(self._shape, axis=0), axis=1).sum()
-                                 / (len(self._shape) - 1))
-        self.rod = RodModel.published(
-            self.rest_length,
-            STRETCH_STIFFNESS if stretch_stiffness is None else stretch_stiffness,
-            BEND_STIFFNESS if bend_stiffness is None else bend_stiffness)
-        self._relax = relax
+        stiffness = {name: value for name, value in (('stretch_stiffness', stretch_stiffness),
+                                                     ('bend_stiffness', bend_stiffness))
+                     if value is not None}
+        self.rod = ClampedRod(len(self._shape), float(shapes.length(self._shape)),
+                              subdivisions, **stiffness)
+        self.rest_length = self.rod.cable_length / (len(self._shape) - 1)
+        self._nodes = self.rod.refine(self._shape)
 
-    def clamp(self, left, right):
-        """Return the four clamped nodes (0, 1, N-2, N-1), shape (4, 2), for two gripper poses."""
-        l_s = self.rest_length
-        along_left = np.array([np.cos(left.yaw), np.sin(left.yaw)])
-        along_right = np.array([np.cos(right.yaw), np.sin(right.yaw)])
-        p0 = np.asarray(left.position, dtype=float)[:2]
-        p_last = np.asarray(right.position, dtype=float)[:2]
-        return np.array([p0, p0 + l_s * along_left, p_last - l_s * along_right, p_last])
+    @property
+    def nodes(self):
+        """Return every node of the rod (M, 2) (a copy)."""
+        return self._nodes.copy()
 
     def update(self, left, right, planned_shape=None):
-        """Clamp the ends to the grippers and settle the rest (the plan is not used)."""
-        shape = self._shape.copy()
-        shape[[0, 1, -2, -1]] = self.clamp(left, right)
-        self._shape = self._relax(shape, self.rod, np.arange(2, len(shape) - 2))
+        """
+        Clamp the ends to the grippers and settle the rest (the plan is not used).
+
+        Raises
+        ------
+        scope_ros.rod.clamped.EquilibriumError
+            When no equilibrium is found; the cable keeps its last shape.
+
+        """
+        poses = np.concatenate([np.asarray(left.position, dtype=float)[:2], [left.yaw],
+                                np.asarray(right.position, dtype=float)[:2], [right.yaw]])
+        # A real cable goes through every pose between the last and these: a large move is
+        # made in increments (MAX_MOVE), each settled from the last, so the rod stays on the
+        # branch it was on.
+        before = self.rod.poses_of(self._shape)
+        move = poses - before
+        move[[2, 5]] = np.angle(np.exp(1j * move[[2, 5]]))
+        increments = max(1, int(np.ceil(np.abs(move / MAX_MOVE).max())))
+        for k in range(1, increments + 1):
+            self._nodes = self.rod.equilibrium(self._nodes, before + move * k / increments).nodes
+        self._shape = self.rod.coarse(self._nodes)
         return self.shape
 
+
+MAX_MOVE = np.array([0.005, 0.005, 0.05] * 2)
+"""Largest increment (m, m, rad per gripper) of a pose move the rod settles in one go."""
 
 CABLE_MODELS = {'ideal': IdealCable, 'elastic_rod': ElasticRod}
 """Cable models by their ``cable_model`` parameter name."""

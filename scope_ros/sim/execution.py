@@ -49,7 +49,13 @@ def gripper_path(trajectory, substeps):
             yield t, (GripperPose(position[0], yaw[0]), GripperPose(position[1], yaw[1]))
 
 
-def execute(trajectory, target=None, substeps=5, **rod_options):
+def _first_poses(trajectory):
+    """Return the grippers' poses (left, right) at a plan's first step."""
+    positions, yaws = shapes.gripper_poses(trajectory[:1])
+    return (GripperPose(positions[0, 0], yaws[0, 0]), GripperPose(positions[0, 1], yaws[0, 1]))
+
+
+def execute(trajectory, target=None, substeps=5, subdivisions=3, start=None, **rod_options):
     """
     Execute a plan's gripper poses open loop on an elastic rod starting in the plan's start.
 
@@ -61,8 +67,13 @@ def execute(trajectory, target=None, substeps=5, **rod_options):
         The shape wanted at the end; the plan's last shape by default.
     substeps : int
         Quasi-static increments per planned step.
+    subdivisions : int
+        Links per cable segment of the rod (3: the figures this package reports).
+    start : numpy.ndarray, shape (N, 2), optional
+        The cable's shape before the plan, which sets its length; the plan's first shape by
+        default (a physical plan's first shape is already settled, and shorter as a polyline).
     **rod_options
-        Passed to :class:`scope_ros.cable_model.ElasticRod` (stiffnesses).
+        Passed to :class:`scope_ros.sim.cable_model.ElasticRod` (stiffnesses).
 
     Returns
     -------
@@ -71,8 +82,10 @@ def execute(trajectory, target=None, substeps=5, **rod_options):
     """
     trajectory = np.asarray(trajectory, dtype=float)
     target = trajectory[-1] if target is None else np.asarray(target, dtype=float)
-    rod = ElasticRod(trajectory[0], **rod_options)
-    executed = [rod.shape]
+    rod = ElasticRod(trajectory[0] if start is None else start, subdivisions=subdivisions,
+                     **rod_options)
+    # Held by the grippers at the plan's first poses, the cable settles before it moves.
+    executed = [rod.update(*_first_poses(trajectory))]
     for t, (left, right) in gripper_path(trajectory, substeps):
         shape = rod.update(left, right)
         if len(executed) <= t:
@@ -108,7 +121,7 @@ class ClosedLoop:
     latencies: np.ndarray
 
 
-def closed_loop(plan, start, target, num_steps, substeps=5, **rod_options):
+def closed_loop(plan, start, target, num_steps, substeps=5, subdivisions=3, **rod_options):
     """
     Execute on an elastic rod, replanning from its shape after every step.
 
@@ -124,15 +137,17 @@ def closed_loop(plan, start, target, num_steps, substeps=5, **rod_options):
         T of the first plan; each replan covers the steps that remain.
     substeps : int
         Quasi-static increments per step.
+    subdivisions : int
+        Links per cable segment of the rod.
     **rod_options
-        Passed to :class:`scope_ros.cable_model.ElasticRod`.
+        Passed to :class:`scope_ros.sim.cable_model.ElasticRod`.
 
     Returns
     -------
     ClosedLoop
 
     """
-    rod = ElasticRod(start, **rod_options)
+    rod = ElasticRod(start, subdivisions=subdivisions, **rod_options)
     trajectory = plan(rod.shape, target, num_steps)
     executed, latencies, k = [rod.shape], [], 0
     for step in range(1, num_steps):

@@ -10,6 +10,7 @@ import collections
 
 import numpy as np
 from scope_ros.core.shapes import shape_at
+from scope_ros.rod.clamped import EquilibriumError
 from scope_ros.sim.cable_model import CABLE_MODELS, GripperPose
 
 SIDES = ('left_gripper', 'right_gripper')
@@ -165,4 +166,9 @@ class MockGripper:
         if self.trajectory is not None:
             self.progress = max(self.progress, min(side_progress))
             planned = shape_at(self.trajectory, self.progress)
-        return self.model.update(self.poses[SIDES[0]], self.poses[SIDES[1]], planned)
+        try:
+            return self.model.update(self.poses[SIDES[0]], self.poses[SIDES[1]], planned)
+        except EquilibriumError as error:
+            # The grippers moved on; the cable keeps its last shape until it can follow.
+            self.warnings.append(f'the cable model found no equilibrium: {error}')
+            return self.model.shape

@@ -1,0 +1,116 @@
+"""The clamped elastic rod and ``method: scope_physical`` (no ROS)."""
+
+import numpy as np
+import pytest
+from scope_ros.core import plan_inextensible, shapes, Status
+from scope_ros.physical import PhysicalPlanner
+from scope_ros.rod.clamped import ClampedRod
+from scope_ros.sim import execution, tasks
+
+STRETCH, BEND = 4.8491e3, 0.0447
+
+
+def rod_energy(nodes, rest):
+    """Return the rod's energy, written out node by node: stretch and squared turning angles."""
+    stretch = bend = 0.0
+    for i in range(len(nodes) - 1):
+        stretch += (np.hypot(*(nodes[i + 1] - nodes[i])) - rest) ** 2
+    for i in range(1, len(nodes) - 1):
+        a, b = nodes[i] - nodes[i - 1], nodes[i + 1] - nodes[i]
+        bend += np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b) ** 2
+    return 0.5 * STRETCH / rest * stretch + 0.5 * BEND / rest * bend
+
+
+def numeric_gradient(nodes, rest, h=1e-7):
+    """Central differences of :func:`rod_energy`."""
+    gradient = np.zeros_like(nodes)
+    for index in np.ndindex(nodes.shape):
+        up, down = nodes.copy(), nodes.copy()
+        up[index] += h
+        down[index] -= h
+        gradient[index] = (rod_energy(up, rest) - rod_energy(down, rest)) / (2 * h)
+    return gradient
+
+
+def test_the_rods_gradient_is_that_of_its_energy():
+    start, _ = tasks.task('U->QSW', 10)
+    rod = ClampedRod(10, shapes.length(start), 2)
+    nodes = rod.refine(start) + np.random.default_rng(4).normal(0.0, 1e-3, (rod.size, 2))
+    expected = numeric_gradient(nodes, rod.rest)
+    assert rod.energy(nodes) == pytest.approx(rod_energy(nodes, rod.rest), rel=1e-12)
+    np.testing.assert_allclose(rod.gradient(nodes), expected, rtol=0,
+                               atol=1e-6 * np.abs(expected).max())
+
+
+def test_the_sensitivity_to_the_poses_is_that_of_the_equilibria():
+    start, _ = tasks.task('QSW->HSW', 12)
+    rod = ClampedRod(12, shapes.length(start), 3)
+    poses = rod.poses_of(start)
+    equilibrium = rod.equilibrium(rod.refine(start), poses)
+    direction = np.array([0.01, -0.005, 0.05, -0.01, 0.004, -0.08])
+    h = 1e-5
+    ahead = rod.equilibrium(equilibrium.nodes, poses + h * direction).nodes
+    behind = rod.equilibrium(equilibrium.nodes, poses - h * direction).nodes
+    numeric = (ahead - behind) / (2 * h)
+    predicted = rod.sensitivity(equilibrium) @ direction
+    np.testing.assert_allclose(predicted, numeric, rtol=0, atol=1e-6 * np.abs(numeric).max())
+
+
+@pytest.mark.parametrize('name', ('QSW->HSW', 'I->S'))
+def test_every_planned_shape_is_an_equilibrium_under_its_poses(name):
+    start, target = tasks.task(name, 12)
+    # One link per segment: every node of the planner's rod is published.
+    result = PhysicalPlanner(subdivisions=1).plan(start, target, 10)
+    assert result.success and result.status is Status.CONVERGED, result.reason
+    rest = shapes.length(start) / 11
+    squeezed = numeric_gradient(0.95 * result.trajectory[5], rest)[2:-2]
+    for t, shape in enumerate(result.trajectory):
+        # The grippers clamp nodes 0, 1 and N-2, N-1: the others must feel no force. The
+        # bound is the tolerance the planner states, plus the differences' own error.
+        force = np.abs(numeric_gradient(shape, rest)[2:-2]).max()
+        assert force < 1e-4, (t, force)
+    assert np.abs(squeezed).max() > 1.0                # what a non-equilibrium looks like
+    # The grippers hold the start's ends and end directions.
+    np.testing.assert_array_equal(result.trajectory[0][[0, -1]], start[[0, -1]])
+    for ends in ((0, 1), (-2, -1)):
+        planned, held = (np.diff(shape[list(ends)], axis=0)[0] for shape in
+                         (result.trajectory[0], start))
+        cross = planned[0] * held[1] - planned[1] * held[0]
+        assert cross == pytest.approx(0.0, abs=1e-15) and planned @ held > 0
+
+
+@pytest.mark.parametrize('name', tuple(tasks.TASKS))
+def test_the_rod_takes_the_planned_shapes_when_the_poses_are_executed(name):
+    start, target = tasks.task(name)
+    result = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
+    assert result.success, result.reason
+    executed = execution.execute(result.trajectory, target, start=start)
+    print(f'{name}: executed vs planned {1e3 * executed.planned_mean:.4f} mm (mean), '
+          f'final vs target {1e3 * executed.final_mean:.2f} mm, planned '
+          f'{1e3 * result.final_error:.2f} mm')
+    assert executed.planned_max < 1e-6
+    assert executed.final_mean == pytest.approx(result.final_error, abs=1e-6)
+
+
+def test_the_last_poses_bring_the_cable_closer_to_a_target_it_cannot_rest_in():
+    start, target = tasks.task('QSW->L')
+    physical = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
+    # Ending at the target's own poses, as every other method does.
+    at_target_poses = execution.execute(
+        plan_inextensible(start, target, 20, guide='angle').trajectory, target, start=start)
+    print(f'QSW->L final error: {1e3 * physical.final_error:.2f} mm with the chosen last '
+          f"poses, {1e3 * at_target_poses.final_mean:.2f} mm at the target's own poses")
+    assert at_target_poses.final_mean > 8e-3                 # the target is not a rest shape
+    assert physical.final_error < 0.8 * at_target_poses.final_mean
+
+
+def test_a_replan_warm_started_from_the_plan_continues_it():
+    start, target = tasks.task('U->QSW')
+    planner = PhysicalPlanner(subdivisions=3)
+    first = planner.plan(start, target, 20)
+    # Replan from step 5 of the plan, as the cable is there, over the 15 steps left.
+    replan = planner.plan(first.trajectory[5], target, 15, warm_start=first,
+                          cable_length=first.cable_length)
+    assert replan.success, replan.reason
+    np.testing.assert_allclose(replan.trajectory, first.trajectory[5:], rtol=0, atol=1e-4)
+    assert replan.final_error <= first.final_error + 1e-6

@@ -112,7 +112,7 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
                      'SCOPE (angle guide)', 'SCOPE inextensible (angle guide)')
     assert [(r['task'], r['method']) for r in rows] == [
         (task, method) for task in ('QSW->HSW', 'U->QSW')
-        for method in scope_methods + ('energy-based',)] + [
+        for method in scope_methods + ('scope_physical (angle guide)', 'energy-based')] + [
         ('QSW->HSW tilted', method) for method in scope_methods]
     for r in rows:
         assert int(r['N']) == 8 and int(r['T']) == 6
@@ -125,12 +125,21 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
     assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()
     with open(tmp_path / 'closed_loop.csv', encoding='utf-8') as stream:
         loops = list(csv.DictReader(stream))
-    assert [(r['task'], r['loop']) for r in loops] == [
-        (task, loop) for task in ('QSW->HSW', 'U->QSW') for loop in ('open', 'closed')]
+    assert [(r['task'], r['method'], r['loop']) for r in loops] == [
+        (task, method, loop) for task in ('QSW->HSW', 'U->QSW')
+        for method in ('SCOPE (linear guide)', 'scope_physical (angle guide)')
+        for loop in ('open', 'closed')]
     assert all(int(r['replans']) == 3 for r in loops if r['loop'] == 'closed')
-    # Executability is measured on the planar tasks: SCOPE's shapes are not the rod's.
-    assert all(float(r['executed_vs_planned_mean_m']) > 1e-3 for r in rows[:-4]
-               if r['method'] == 'SCOPE (linear guide)')
+    # Executability is measured on the planar tasks: SCOPE's shapes are not the rod's, and
+    # scope_physical's are.
+    for r in rows[:-4]:
+        executed = float(r['executed_vs_planned_mean_m'])
+        if r['method'] == 'SCOPE (linear guide)':
+            assert executed > 1e-3
+        elif r['method'].startswith('scope_physical'):
+            assert executed < 1e-6
+            assert float(r['executed_final_mean_m']) == pytest.approx(
+                float(r['predicted_final_error_m']), abs=1e-6)
     assert (tmp_path / 'QSW_to_HSW.png').stat().st_size > 10_000
     assert '| QSW->HSW | SCOPE (linear guide) |' in capsys.readouterr().out
 

@@ -103,3 +103,38 @@ def test_closed_loop_replans_stream_from_where_a_held_back_gripper_is(ros):
     assert planner.replans >= 5 and len(plans) == planner.replans + 1
     assert from_replans >= 5
     assert closed[0] <= 5e-3
+
+
+def test_scope_physical_closed_loop_brings_the_rod_where_it_planned(ros):
+    start, target = tasks.task('I->S')
+    planner = make_planner(ros, step_duration=0.1, replan_rate=20.0, method='scope_physical',
+                           guide='angle')
+    ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
+        Parameter('cable_model', value='elastic_rod'), Parameter('initial_shape', value='I'),
+        Parameter('publish_rate', value=50.0), Parameter('max_speed', value=1.0)]))
+    loop = Loop(ros, 'closed_loop_physical_test')
+    assert loop.current.wait_for()
+    loop.send(planner, target)
+    assert loop.plans.wait_for()
+    first, _ = messages.trajectory_from_msg(loop.plans.messages[0])
+    assert wait_until(lambda: planner.plans == 1 and not planner.streaming, timeout=60.0)
+
+    def grippers_arrived(paths):
+        ends = messages.path_to_points(paths[-1])[[0, -1], :2]
+        return np.allclose(ends, planner.plan.trajectory[-1][[0, -1]], rtol=0, atol=1e-9)
+    assert loop.current.wait_for(grippers_arrived, timeout=60.0), 'the grippers never arrived'
+    seen = len(loop.current.messages)
+    assert loop.current.wait_for(lambda msgs: len(msgs) >= seen + 5)
+    final = loop.shape()
+    reached = shapes.shape_error(final, target)[0]
+    print(f'scope_physical closed loop on the rod: {planner.replans} replans (last '
+          f'{1e3 * planner.replan_latency:.1f} ms); rest {1e3 * reached:.2f} mm (mean) from '
+          f'the target, planned {1e3 * planner.plan.final_error:.2f} mm; first plan '
+          f'{1e3 * shapes.shape_error(first[-1], target)[0]:.2f} mm')
+    assert planner.replans >= 3
+    # Replanned from shapes measured mid-motion, the cable still comes to rest as close to the
+    # target as the first plan predicted, within half a millimetre, and within the 5 mm the
+    # planner warns beyond.
+    first_predicted = shapes.shape_error(first[-1], target)[0]
+    assert reached <= first_predicted + 5e-4
+    assert reached <= planner.param('reach_tolerance')

@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 from scope_ros import core
+from scope_ros.physical import PhysicalPlanner
 from scope_ros.ros import interface, messages, planner_node
 from scope_ros.ros.interface import LATCHED
 from scope_ros.ros.planner_node import PlannerNode
@@ -177,7 +179,8 @@ def test_the_state_diagnostic_says_whether_the_planner_can_plan(ros, planner):
 
 
 @pytest.mark.parametrize('method, guide', [('scope', 'angle'), ('energy', 'linear'),
-                                           ('scope_inextensible', 'linear')])
+                                           ('scope_inextensible', 'linear'),
+                                           ('scope_physical', 'angle')])
 def test_the_guide_and_the_method_are_selectable(ros, method, guide):
     planner = make_planner(ros, num_points=10, method=method, guide=guide)
     client = Client(ros)
@@ -187,7 +190,8 @@ def test_the_guide_and_the_method_are_selectable(ros, method, guide):
     assert status.level == DiagnosticStatus.OK, status.message
     assert values['method'] == method
     assert values['solve_path'].startswith(
-        {'energy': 'energy', 'scope': 'closed_form'}.get(method, 'closed_form+inextensible'))
+        {'energy': 'energy', 'scope': 'closed_form', 'scope_physical': 'scope_physical'}.get(
+            method, 'closed_form+inextensible'))
     if method == 'scope':
         # The node's plan is the core's with this guide, and not the one with the other.
         plans = {name: core.plan(start, target, 20, guide=name).trajectory
@@ -196,6 +200,27 @@ def test_the_guide_and_the_method_are_selectable(ros, method, guide):
         assert np.abs(planner.plan.trajectory - plans['linear']).max() > 1e-3
     elif method == 'energy':
         assert np.abs(planner.plan.trajectory[-1] - target).mean() < 5e-3
+    elif method == 'scope_physical':
+        expected = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
+        np.testing.assert_array_equal(planner.plan.trajectory, expected.trajectory)
+        assert float(values['predicted_final_error_m']) == pytest.approx(
+            expected.final_error, abs=1e-6)
     else:
         assert planner.plan.max_length_error < 1e-3 < core.plan(
             start, target, 20).max_length_error
+
+
+def test_a_target_that_is_not_a_resting_shape_is_planned_with_a_warning(ros):
+    planner = make_planner(ros, method='scope_physical', guide='angle')
+    client = Client(ros)
+    start, target = tasks.task('QSW->L')
+    status = client.send(planner, start, target)
+    # The L is 6 mm (mean) from the closest shape the cable can rest in at any end poses.
+    expected = PhysicalPlanner(subdivisions=3).plan(start, target, 20).final_error
+    assert expected > planner.param('reach_tolerance')
+    assert status.level == DiagnosticStatus.WARN
+    assert status.message == ('planned: the target is not a resting shape of the cable; the '
+                              f'closest reachable one is {1e3 * expected:.1f} mm away')
+    assert client.trajectories.wait_for()                    # planned all the same
+    assert planner.set_parameters([Parameter('reach_tolerance', value=0.01)])[0].successful
+    assert client.send(planner, None, target).level == DiagnosticStatus.OK

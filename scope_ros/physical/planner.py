@@ -25,6 +25,10 @@ from scope_ros.core.planner import Planner
 from scope_ros.core.result import failure, PlanResult, Status
 from scope_ros.rod.clamped import ClampedRod, EquilibriumError
 
+REFERENCE_TOLERANCE = 1e-4
+"""Segment-length tolerance (m) of the refined SCOPE plan the rod follows: the rod's own
+shapes differ from it by millimetres, and the refinement's last digits cost most of its time."""
+
 SMOOTHNESS = 0.05
 """Weight of a pose's move from the previous step against the shape error (per node)."""
 
@@ -35,11 +39,20 @@ MAX_LM = (0, 24)
 """Levenberg-Marquardt iterations per step at the most (along the way, at the last step): the
 steps along the way start from a first-order guess and need little more."""
 
-CONTINUATION = 8
+CONTINUATION = 4
 """Increments a pose move is made in when the rod's answer is far from its linear response."""
 
 BRANCH_JUMP = 5e-4
 """A departure (m) from the linear response below which no branch jump is suspected."""
+
+MAX_POSE_STEP = 0.02
+"""Largest pose change (m, or yaw times YAW_LENGTH L) one search step may try."""
+
+CLOSE_ENOUGH = 5e-5
+"""A step's search stops once its shape is this close (m, root mean square) to what it wants."""
+
+DIRECT_NEWTON = 6
+"""Newton steps a move made in one go may take before it is made in increments instead."""
 
 STEP_TOLERANCE = 1e-6
 """Stop a step's search when the poses move less than this (m, or yaw times YAW_LENGTH L)."""
@@ -114,7 +127,7 @@ class PhysicalPlanner:
         if seed is None:
             reference = self.planner.plan_inextensible(
                 start, target, num_steps, guide, w_smooth, w_guide, cable_length=cable_length,
-                time_limit=time_limit)
+                time_limit=time_limit, tolerance=REFERENCE_TOLERANCE)
             if not reference.success:
                 return dataclasses.replace(
                     reference, reason=f'the reference SCOPE plan failed: {reference.reason}',
@@ -200,7 +213,13 @@ class PhysicalPlanner:
             jacobian = sensitivity[::s].reshape(-1, 6)                  # d nodes / d poses
             normal = jacobian.T @ jacobian + weight * np.diag(scale ** 2)
             gradient = jacobian.T @ residual + weight * scale * move
-            return np.linalg.solve(normal + damping * np.diag(np.diag(normal)), -gradient)
+            step = np.linalg.solve(normal + damping * np.diag(np.diag(normal)), -gradient)
+            # Without the motion penalty nothing bounds the step: a trust region, as the
+            # linearisation holds for moves of about a segment's length.
+            largest = np.abs(step * scale).max()
+            if weight > 0.0 or largest <= MAX_POSE_STEP:
+                return step
+            return step * (MAX_POSE_STEP / largest)
 
         if guess is None:
             _, residual, move = cost(previous)
@@ -232,7 +251,7 @@ class PhysicalPlanner:
                     break
                 damping *= 10.0
             if (not improved or np.abs(step * scale).max() < STEP_TOLERANCE
-                    or decrease < tolerance):
+                    or decrease < tolerance or value <= len(wanted) * CLOSE_ENOUGH ** 2):
                 break
         return current, sensitivity
 
@@ -244,14 +263,21 @@ def _move(rod, equilibrium, sensitivity, step, substeps=CONTINUATION):
     Newton starts from the equilibrium moved to first order with the poses (its sensitivity):
     a step or two from the new equilibrium. Where the answer departs from that first-order
     prediction by more than half the motion (and more than BRANCH_JUMP), the rod may have
-    jumped to another branch, which a cable moved continuously would not: then the move is
-    made again in ``substeps`` increments, each continued from the last.
+    jumped to another branch, which a cable moved continuously would not, and where Newton
+    needs more than DIRECT_NEWTON steps it is far from home: then the move is made again in
+    ``substeps`` increments, each continued from the last.
     """
     linear = sensitivity @ step
-    direct = rod.equilibrium(equilibrium.nodes + linear, equilibrium.poses + step)
-    departure = np.abs(direct.nodes - equilibrium.nodes - linear).max()
-    if departure <= max(0.5 * np.abs(linear).max(), BRANCH_JUMP):
-        return direct
+    try:
+        # From a good guess Newton converges in a few steps; one that stalls is off its branch.
+        direct = rod.equilibrium(equilibrium.nodes + linear, equilibrium.poses + step,
+                                 max_iterations=DIRECT_NEWTON)
+    except EquilibriumError:
+        direct = None
+    if direct is not None:
+        departure = np.abs(direct.nodes - equilibrium.nodes - linear).max()
+        if departure <= max(0.5 * np.abs(linear).max(), BRANCH_JUMP):
+            return direct
     current = equilibrium
     for k in range(substeps):
         if k:

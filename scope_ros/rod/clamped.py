@@ -109,7 +109,6 @@ class ClampedRod:
         self.k_b = self.bend_stiffness / self.rest
         self.free = slice(s + 1, self.size - s - 1)
         self.tolerance = FORCE_TOLERANCE * self.stretch_stiffness
-        self._band_index = _band_index(self.size, self.free)
 
     # --- shapes -----------------------------------------------------------------------------
 
@@ -179,24 +178,26 @@ class ClampedRod:
         if not hessian:
             return energy, gradient, None
         # The Hessian over the segments is block tridiagonal: stretch on the diagonal, bending
-        # coupling each pair of neighbouring segments (docs/method.md, section 8).
+        # on it and coupling each pair of neighbouring segments (docs/method.md, section 8).
+        # It is kept as components (xx, xy, yy, ...) of length M - 1: small numpy arrays are
+        # cheapest touched a few times each.
+        k_s, k_b = self.k_s, self.k_b
         ratio = self.rest / norm
-        outer = e[:, :, None] * e[:, None, :] / square[:, None, None]
-        diagonal = (self.k_s * ratio)[:, None, None] * outer
-        diagonal[:, 0, 0] += self.k_s * (1.0 - ratio)
-        diagonal[:, 1, 1] += self.k_s * (1.0 - ratio)
-        # The angle of v has the Hessian [[2xy, y^2 - x^2], [y^2 - x^2, -2xy]] / |v|^4.
-        angle = np.empty_like(diagonal)
-        angle[:, 0, 0] = 2.0 * ex * ey
-        angle[:, 0, 1] = angle[:, 1, 0] = ey * ey - ex * ex
-        angle[:, 1, 1] = -angle[:, 0, 0]
-        angle /= (square * square)[:, None, None]
-        diagonal[:-1] += (self.k_b * g_a[:, :, None] * g_a[:, None, :]
-                          - kb_theta[:, None, None] * angle[:-1])
-        diagonal[1:] += (self.k_b * g_b[:, :, None] * g_b[:, None, :]
-                         + kb_theta[:, None, None] * angle[1:])
-        upper = self.k_b * g_a[:, :, None] * g_b[:, None, :]              # segment j with j+1
-        return energy, gradient, _node_blocks(diagonal, upper)
+        ux, uy = ex / norm, ey / norm
+        px, py = perp[:, 0], perp[:, 1]                                 # grad of e's angle
+        count = np.full(len(e), 2.0)
+        count[[0, -1]] = 1.0                         # end segments bend at one node only
+        padded = np.concatenate([[0.0], kb_theta, [0.0]])
+        turn = padded[:-1] - padded[1:]              # theta of the node after minus before
+        fourth = square * square
+        hxx, hxy = 2.0 * ex * ey / fourth, (ey * ey - ex * ex) / fourth
+        stretch = k_s * (1.0 - ratio)
+        dxx = stretch + k_s * ratio * ux * ux + k_b * count * px * px + turn * hxx
+        dxy = k_s * ratio * ux * uy + k_b * count * px * py + turn * hxy
+        dyy = stretch + k_s * ratio * uy * uy + k_b * count * py * py - turn * hxx
+        u = (-k_b * px[:-1] * px[1:], -k_b * px[:-1] * py[1:],
+             -k_b * py[:-1] * px[1:], -k_b * py[:-1] * py[1:])   # (xx, xy, yx, yy), j with j+1
+        return energy, gradient, _node_hessian((dxx, dxy, dyy), u)
 
     def gradient(self, nodes):
         """Return the energy's gradient on every node (M, 2), in N."""
@@ -281,11 +282,19 @@ class ClampedRod:
             # Levenberg shift turns the step towards steepest descent.
             shift = max(4.0 * shift, 1e-8 * float(np.abs(diagonal).max()))
 
-    def _band(self, blocks):
+    def _band(self, hessian):
         """Return the free nodes' Hessian in LAPACK's upper band storage (BAND + 1, 2 F)."""
-        rows, cols, which = self._band_index
-        band = np.zeros((BAND + 1, 2 * (self.free.stop - self.free.start)))
-        band[rows, cols] = blocks.reshape(-1)[which]
+        same, next_, after = hessian
+        f0, f1 = self.free.start, self.free.stop
+        band = np.zeros((BAND + 1, 2 * (f1 - f0)))
+        # Scalar row 2p + a, column 2q + b sits at band[BAND + (2p + a) - (2q + b), 2q + b].
+        band[BAND, 0::2], band[BAND - 1, 1::2], band[BAND, 1::2] = (v[f0:f1] for v in same)
+        xx, xy, yx, yy = (v[f0:f1 - 1] for v in next_)
+        band[BAND - 2, 2::2], band[BAND - 3, 3::2] = xx, xy
+        band[BAND - 1, 2::2], band[BAND - 2, 3::2] = yx, yy
+        xx, xy, yx, yy = (v[f0:f1 - 2] for v in after)
+        band[BAND - 4, 4::2], band[BAND - 5, 5::2] = xx, xy
+        band[BAND - 3, 4::2], band[BAND - 4, 5::2] = yx, yy
         return band
 
     def sensitivity(self, equilibrium):
@@ -296,7 +305,7 @@ class ClampedRod:
         clamped nodes' motion for each pose coordinate (a translation, or a turn about the
         gripper). One banded solve with six right-hand sides, on the factor of the last step.
         """
-        poses, blocks = equilibrium.poses, equilibrium.blocks
+        poses, blocks = equilibrium.poses, _node_blocks(equilibrium.blocks)
         s, l_r, M = self.subdivisions, self.rest, self.size
         moved = np.zeros((M, 2, 6))
         k = np.arange(s + 1)
@@ -306,8 +315,12 @@ class ClampedRod:
         moved[:s + 1, :, 2] = (l_r * k)[:, None] * left
         moved[M - 1 - s:, 0, 3] = moved[M - 1 - s:, 1, 4] = 1.0
         moved[M - 1 - s:, :, 5] = -(l_r * k[::-1])[:, None] * right
-        coupling = _block_matvec(blocks, moved)                         # H dc, (M, 2, 6)
-        rhs = -coupling[self.free].reshape(-1, 6)
+        # Only the free nodes within two of a clamp couple to it: H_fc dc lives on those four.
+        f0, f1 = self.free.start, self.free.stop
+        rhs = np.zeros((f1 - f0, 2, 6))
+        rhs[:2] = -_block_matvec(blocks[f0 - 2:f0 + 4], moved[f0 - 2:f0 + 4])[2:4]
+        rhs[-2:] = -_block_matvec(blocks[f1 - 4:f1 + 2], moved[f1 - 4:f1 + 2])[2:4]
+        rhs = rhs.reshape(-1, 6)
         moved[self.free] = _solve(equilibrium.factor, rhs).reshape(-1, 2, 6)
         return moved
 
@@ -320,48 +333,46 @@ def _solve(factor, rhs):
     return solution
 
 
-def _node_blocks(diagonal, upper):
+def _node_hessian(diagonal, upper):
     """
-    Return the node Hessian's blocks (M, 3, 2, 2): node p with p, p+1 and p+2.
+    Return the node Hessian's blocks as components: node p with p, p+1 and p+2.
 
-    The segments' Hessian is block tridiagonal (``diagonal`` (M-1, 2, 2), ``upper`` (M-2, 2, 2),
-    segment j with j+1); each segment is the difference of its two nodes, so
-    ``HN[p, p] = HS[p-1, p-1] + HS[p, p] - HS[p-1, p] - HS[p, p-1]``,
+    The segments' Hessian is block tridiagonal: ``diagonal`` (xx, xy, yy), each (M-1,), and
+    ``upper`` (xx, xy, yx, yy), each (M-2,), segment j with j+1. Each segment is the difference
+    of its two nodes, so ``HN[p, p] = HS[p-1, p-1] + HS[p, p] - HS[p-1, p] - HS[p, p-1]``,
     ``HN[p, p+1] = HS[p-1, p] - HS[p, p] + HS[p, p+1]`` and ``HN[p, p+2] = -HS[p, p+1]``.
+
+    Returns
+    -------
+    tuple
+        ``(same, next_, after)``: node p with itself (xx, xy, yy), each (M,); with p + 1
+        (xx, xy, yx, yy), each (M-1,); with p + 2 (xx, xy, yx, yy), each (M-2,).
+
     """
-    blocks = np.zeros((len(diagonal) + 1, 3, 2, 2))
-    blocks[1:, 0] += diagonal
-    blocks[:-1, 0] += diagonal
-    blocks[1:-1, 0] -= upper + upper.transpose(0, 2, 1)
-    blocks[:-1, 1] -= diagonal
-    blocks[1:-1, 1] += upper
-    blocks[:-2, 1] += upper
-    blocks[:-2, 2] -= upper
+    def padded(values):
+        return np.concatenate([[0.0], values, [0.0]])
+
+    dxx, dxy, dyy = (padded(v) for v in diagonal)                  # (M+1,): HS[p-1, p-1]
+    uxx, uxy, uyx, uyy = (padded(v) for v in upper)                # (M,): HS[p-1, p]
+    same = (dxx[:-1] + dxx[1:] - 2.0 * uxx, dxy[:-1] + dxy[1:] - uxy - uyx,
+            dyy[:-1] + dyy[1:] - 2.0 * uyy)
+    next_ = tuple(up[:-1] - d[1:-1] + up[1:] for up, d in
+                  ((uxx, dxx), (uxy, dxy), (uyx, dxy), (uyy, dyy)))
+    after = tuple(-v for v in upper)
+    return same, next_, after
+
+
+def _node_blocks(hessian):
+    """Return the node Hessian as blocks (M, 3, 2, 2): node p with p, p+1 and p+2."""
+    same, next_, after = hessian
+    size = len(same[0])
+    blocks = np.zeros((size, 3, 2, 2))
+    blocks[:, 0, 0, 0], blocks[:, 0, 0, 1], blocks[:, 0, 1, 1] = same
+    blocks[:, 0, 1, 0] = same[1]
+    for k, block in ((1, next_), (2, after)):
+        for (a, b), values in zip(((0, 0), (0, 1), (1, 0), (1, 1)), block):
+            blocks[:size - k, k, a, b] = values
     return blocks
-
-
-def _band_index(size, free):
-    """
-    Return where the free nodes' block entries go in the upper band storage: rows, cols, which.
-
-    Couplings with the clamped nodes are left out: they are the implicit function's H_fc.
-    """
-    rows, cols, which = [], [], []
-    first = 2 * free.start
-    for p in range(free.start, free.stop):
-        for k in range(3):
-            q = p + k
-            if q >= free.stop:
-                continue
-            for alpha in range(2):
-                for beta in range(2):
-                    r, c = 2 * p + alpha, 2 * q + beta
-                    if r > c:
-                        continue                   # the upper triangle holds it all
-                    rows.append(BAND + r - c)
-                    cols.append(c - first)
-                    which.append(((p * 3 + k) * 2 + alpha) * 2 + beta)
-    return np.array(rows), np.array(cols), np.array(which)
 
 
 def _block_matvec(blocks, v):

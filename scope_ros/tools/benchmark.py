@@ -28,6 +28,7 @@ import numpy as np
 from scope_ros import baseline
 from scope_ros.core import guides, Planner, segment_length_bound, shapes
 from scope_ros.core.conic import CLARABEL_SETTINGS
+from scope_ros.physical import PhysicalPlanner
 from scope_ros.ros.blas import limit_blas_threads
 from scope_ros.sim import execution, tasks
 
@@ -39,6 +40,9 @@ PAPER = {
     'QSW->L': (3.01, 2.8, 187.52, 0.7),
 }
 """The paper's Table 1 (MATLAB R2024a, CVX + SDPT3 and fmincon, i7-9700K)."""
+
+ROD_SUBDIVISIONS = 3
+"""Links per cable segment of the elastic rod that executes every plan (and scope_physical's)."""
 
 SCALING_N = (20, 50, 100, 200)
 SCALING_T = (20, 50, 100)
@@ -149,10 +153,12 @@ def _scope_rows(name, start, target, num_steps, repeats, w_smooth, w_guide, comp
             raise RuntimeError(f'{name}: the inextensible refinement failed: {refined.reason}')
         plans[f'inextensible_{guide_name}'] = refined.trajectory
         rows.append(_row(name, f'SCOPE ({guide_name} guide)', first, times, result.trajectory,
-                         target, cable_length, extra=extra))
+                         target, cable_length, extra=extra, start=start))
+        plans[f'scope_{guide_name}_executed'] = rows[-1].pop('executed')
         rows.append(_row(name, f'SCOPE inextensible ({guide_name} guide)', i_first, i_times,
-                         refined.trajectory, target, cable_length,
+                         refined.trajectory, target, cable_length, start=start,
                          extra={'solve_path': refined.solve_path}))
+        rows[-1].pop('executed')
     return rows, plans
 
 
@@ -161,13 +167,27 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
     start, target = tasks.task(name, num_points)
     cable_length = float(shapes.length(start))
     rows, plans = _scope_rows(name, start, target, num_steps, repeats, w_smooth, w_guide)
+    progress(f'{name}: scope_physical')
+    physical = PhysicalPlanner(Planner(), subdivisions=ROD_SUBDIVISIONS)
+    f_first, f_times, f_result = timed(lambda: physical.plan(
+        start, target, num_steps, 'angle', w_smooth, w_guide), repeats)
+    if not f_result.success:
+        raise RuntimeError(f'{name}: scope_physical failed: {f_result.reason}')
+    plans['physical'] = f_result.trajectory
+    rows.append(_row(name, 'scope_physical (angle guide)', f_first, f_times,
+                     f_result.trajectory, target, cable_length, start=start,
+                     extra={'solve_path': f_result.solve_path,
+                            'predicted_final_error_m': f_result.final_error}))
+    plans['physical_executed'] = rows[-1].pop('executed')
     progress(f'{name}: energy-based baseline')
     e_first, e_times, e_result = timed(lambda: baseline.solve(start, target),
                                        max(repeats // 5, 1))
     e_trajectory = e_result.trajectory(num_steps)
     plans['energy'] = e_trajectory
     row = _row(name, 'energy-based', e_first, e_times, e_trajectory, target, cable_length,
-               extra={'solve_path': e_result.status.value, 'iterations': e_result.iterations})
+               extra={'solve_path': e_result.status.value, 'iterations': e_result.iterations},
+               start=start)
+    row.pop('executed')
     row['max_length_error_m'] = e_result.max_length_error     # over every shape it visited
     mean, worst = e_result.final_error
     row['final_error_mean_m'], row['final_error_max_m'] = mean, worst
@@ -179,36 +199,52 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
 
 
 def closed_loop_rows(name, num_points, num_steps):
-    """Run SCOPE open and closed loop on the elastic rod for one task; return two rows."""
+    """Run SCOPE and scope_physical open and closed loop on the elastic rod; return 4 rows."""
     start, target = tasks.task(name, num_points)
     planner = Planner()
+    physical = PhysicalPlanner(planner, subdivisions=ROD_SUBDIVISIONS)
+    rows = []
+    for method in ('SCOPE (linear guide)', 'scope_physical (angle guide)'):
+        last = []
 
-    def plan(a, b, steps):
-        result = planner.plan(a, b, steps, guide='linear')
-        if not result.success:
-            raise RuntimeError(f'{name}: a replan failed: {result.reason}')
-        return result.trajectory
+        def plan(a, b, steps, method=method, last=last):
+            if method.startswith('SCOPE'):
+                result = planner.plan(a, b, steps, guide='linear')
+            else:      # replans start from the last plan, as the node's closed loop does
+                result = physical.plan(a, b, steps, cable_length=float(shapes.length(start)),
+                                       warm_start=last[-1] if last else None)
+            if not result.success:
+                raise RuntimeError(f'{name}: a {method} replan failed: {result.reason}')
+            last.append(result)
+            return result.trajectory
 
-    progress(f'{name}: SCOPE on the elastic rod, open and closed loop')
-    opened = execution.execute(plan(start, target, num_steps), target)
-    closed = execution.closed_loop(plan, start, target, num_steps)
-    return [{'task': name, 'loop': 'open', 'final_mean_m': opened.final_mean,
-             'final_max_m': opened.final_max, 'replans': 0,
-             'latency_median_s': float('nan'), 'latency_max_s': float('nan')},
-            {'task': name, 'loop': 'closed', 'final_mean_m': closed.final_mean,
-             'final_max_m': closed.final_max, 'replans': len(closed.latencies),
-             'latency_median_s': float(np.median(closed.latencies)),
-             'latency_max_s': float(np.max(closed.latencies))}]
+        progress(f'{name}: {method} on the elastic rod, open and closed loop')
+        opened = execution.execute(plan(start, target, num_steps), target,
+                                   subdivisions=ROD_SUBDIVISIONS, start=start)
+        last.clear()
+        closed = execution.closed_loop(plan, start, target, num_steps,
+                                       subdivisions=ROD_SUBDIVISIONS)
+        rows += [{'task': name, 'method': method, 'loop': 'open',
+                  'final_mean_m': opened.final_mean, 'final_max_m': opened.final_max,
+                  'replans': 0, 'latency_median_s': float('nan'),
+                  'latency_max_s': float('nan')},
+                 {'task': name, 'method': method, 'loop': 'closed',
+                  'final_mean_m': closed.final_mean, 'final_max_m': closed.final_max,
+                  'replans': len(closed.latencies),
+                  'latency_median_s': float(np.median(closed.latencies)),
+                  'latency_max_s': float(np.max(closed.latencies))}]
+    return rows
 
 
 def closed_loop_markdown(rows):
     """Return the open/closed-loop results as Markdown."""
-    lines = ['| start -> target | loop | final error mean / max (mm) | replans '
-             '| replan latency median / max (ms) |', '|---|---|---|---|---|']
+    lines = ['| start -> target | method | loop | final error mean / max (mm) | replans '
+             '| replan latency median / max (ms) |', '|---|---|---|---|---|---|']
     for r in rows:
         latency = ('-' if r['loop'] == 'open' else
                    f"{1e3 * r['latency_median_s']:.2f} / {1e3 * r['latency_max_s']:.2f}")
-        lines.append(f"| {r['task']} | {r['loop']} | {1e3 * r['final_mean_m']:.2f} / "
+        lines.append(f"| {r['task']} | {r['method']} | {r['loop']} | "
+                     f"{1e3 * r['final_mean_m']:.2f} / "
                      f"{1e3 * r['final_max_m']:.2f} | {r['replans']} | {latency} |")
     return '\n'.join(lines) + '\n'
 
@@ -221,10 +257,12 @@ def run_task_3d(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1)
                        compiled=False)[0]
 
 
-def _row(task, method, first, times, trajectory, target, cable_length, extra=()):
+def _row(task, method, first, times, trajectory, target, cable_length, extra=(), start=None):
     mean, worst = shapes.shape_error(trajectory[-1], target)
     nan = float('nan')
-    executed = (execution.execute(trajectory, target) if trajectory.shape[-1] == 2 else
+    executed = (execution.execute(trajectory, target, subdivisions=ROD_SUBDIVISIONS,
+                                  start=start)
+                if trajectory.shape[-1] == 2 else
                 execution.Execution(None, nan, nan, nan, nan))   # the rod is planar
     paper = PAPER.get(task)
     paper_time = paper_error = ''
@@ -245,6 +283,7 @@ def _row(task, method, first, times, trajectory, target, cable_length, extra=())
         'executed_vs_planned_max_m': executed.planned_max,
         'executed_final_mean_m': executed.final_mean,
         'executed_final_max_m': executed.final_max,
+        'executed': executed.executed,
     }
     row.update(dict(extra))
     return row
@@ -284,6 +323,20 @@ def markdown(rows, machine):
             f"{1e3 * r['executed_vs_planned_max_m']:.1f} "
             f"| {1e3 * r['executed_final_mean_m']:.1f} / {1e3 * r['executed_final_max_m']:.1f} |")
     lines += [
+        '', 'scope_physical beside SCOPE and the baseline, same run (executed on the rod at '
+        f'{ROD_SUBDIVISIONS} links per segment):', '',
+        '| start -> target | method | plan, warm median (ms) | x faster than energy '
+        '| executed vs planned, mean (mm) | executed final vs target, mean (mm) |',
+        '|---|---|---|---|---|---|']
+    for r in rows:
+        if r['method'] not in ('scope_physical (angle guide)', 'SCOPE inextensible (angle '
+                               'guide)', 'energy-based') or r['task'] not in PAPER:
+            continue
+        lines.append(
+            f"| {r['task']} | {r['method']} | {_ms(r['median_s'])} "
+            f"| {r['speedup_vs_energy']:.0f} | {1e3 * r['executed_vs_planned_mean_m']:.2f} "
+            f"| {1e3 * r['executed_final_mean_m']:.2f} |")
+    lines += [
         '', 'SCOPE speed, side by side in the same run (warm medians):', '',
         '| start -> target | guide | solve path | ours (ms) | compiled cvxpy (ms) '
         '| plain cvxpy (ms) | x plain | x compiled | x energy | max diff vs plain (m) |',
@@ -313,14 +366,24 @@ def write_csv(path, rows):
 
 
 def task_figure(path, name, plans):
-    """Write a figure like the paper's Figure 3: SCOPE solid green, the baseline dashed."""
+    """
+    Write a figure like the paper's Figure 3, and the shapes the rod took.
+
+    Left: SCOPE (linear guide) solid green, the baseline dashed. Middle: SCOPE (angle guide)
+    planned, green, and what the elastic rod did under its poses, dashed black. Right:
+    scope_physical planned, green, and executed on the rod, dashed black.
+    """
     from scope_ros.tools import figures
-    fig, axes = figures.plt.subplots(1, 2, figsize=(12.0, 4.5), dpi=110)
-    for ax, guide_name in zip(axes, ('linear', 'angle')):
-        figures.plot_plan(ax, plans['energy'], label='energy-based', linestyle='--',
-                          ends=False)
-        figures.plot_plan(ax, plans[f'scope_{guide_name}'],
-                          title=f'{name}: SCOPE ({guide_name} guide) and energy-based')
+    fig, axes = figures.plt.subplots(1, 3, figsize=(17.0, 4.5), dpi=110)
+    figures.plot_plan(axes[0], plans['energy'], label='energy-based', linestyle='--',
+                      ends=False)
+    figures.plot_plan(axes[0], plans['scope_linear'],
+                      title=f'{name}: SCOPE (linear guide) and energy-based')
+    for ax, key, title in ((axes[1], 'scope_angle', 'SCOPE (angle guide)'),
+                           (axes[2], 'physical', 'scope_physical')):
+        figures.plot_plan(ax, plans[f'{key}_executed'], label='executed on the rod',
+                          linestyle='--', ends=False, color='black')
+        figures.plot_plan(ax, plans[key], title=f'{name}: {title}, planned and executed')
     fig.tight_layout()
     fig.savefig(path)
     figures.plt.close(fig)
@@ -482,8 +545,9 @@ def main(argv=None):
              for row in closed_loop_rows(name, args.num_points, args.num_steps)]
     write_csv(os.path.join(args.output_dir, 'closed_loop.csv'), loops)
     text = markdown(rows, machine)
-    text += ('\nSCOPE (linear guide) on the elastic rod, open loop and closed loop (replanning '
-             "from the rod's shape after every step over the remaining steps):\n\n")
+    text += ("\nOn the elastic rod, open loop and closed loop (replanning from the rod's shape "
+             'after every step over the remaining steps; scope_physical replans from its last '
+             'plan):\n\n')
     text += closed_loop_markdown(loops)
     if args.scaling:
         text += '\nScaling (QSW -> HSW, angle guide; each point in a fresh process):\n\n'

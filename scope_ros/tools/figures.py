@@ -7,7 +7,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first
 
 
 def plot_plan(ax, trajectory, title='', executed=None, label='SCOPE', linestyle='-',
-              ends=True):
+              ends=True, color='green'):
     """
     Draw a plan (T, N, 2): start red, target blue, intermediate shapes green.
 
@@ -27,10 +27,12 @@ def plot_plan(ax, trajectory, title='', executed=None, label='SCOPE', linestyle=
         Line style of the intermediate shapes (dashed for a second method).
     ends : bool
         Whether to draw the start and the target (once per axes).
+    color : str
+        Colour of the intermediate shapes.
 
     """
     for t, shape in enumerate(trajectory[1:-1]):
-        ax.plot(shape[:, 0], shape[:, 1], color='green', linestyle=linestyle, linewidth=0.8,
+        ax.plot(shape[:, 0], shape[:, 1], color=color, linestyle=linestyle, linewidth=0.8,
                 alpha=0.7, label=label if t == 0 else None)
     if ends:
         ax.plot(*trajectory[0].T, 'o-', color='red', markersize=2.5, linewidth=1.8,

@@ -114,3 +114,82 @@ def test_a_replan_warm_started_from_the_plan_continues_it():
     assert replan.success, replan.reason
     np.testing.assert_allclose(replan.trajectory, first.trajectory[5:], rtol=0, atol=1e-4)
     assert replan.final_error <= first.final_error + 1e-6
+
+
+def independent_execution(trajectory, start, subdivisions=3, substeps=10):
+    """
+    Execute a plan's gripper poses on a rod simulated here, apart from the package.
+
+    Nodes are complex numbers, turning angles the angles of consecutive segments' ratios, and
+    each quasi-static increment is a quasi-Newton minimisation (L-BFGS-B) of the energy over
+    the free nodes from the last shape: another formulation and another solver than the
+    planner's banded Newton.
+    """
+    from scipy.optimize import minimize
+    s = subdivisions
+    size = (len(start) - 1) * s + 1
+    rest = shapes.length(start) / (size - 1)
+    k_s, k_b = STRETCH / rest, BEND / rest
+    fraction = np.arange(s) / s
+    z = np.concatenate([(start[:-1, None, 0] + 1j * start[:-1, None, 1])
+                        + fraction * np.diff(start[:, 0] + 1j * start[:, 1])[:, None],
+                        [[start[-1, 0] + 1j * start[-1, 1]]]], axis=None)
+
+    def clamp(z, left, left_yaw, right, right_yaw):
+        z = z.copy()
+        z[:s + 1] = left + rest * np.arange(s + 1) * np.exp(1j * left_yaw)
+        z[size - 1 - s:] = right - rest * np.arange(s, -1, -1) * np.exp(1j * right_yaw)
+        return z
+
+    def energy(free, z):
+        z = z.copy()
+        z[s + 1:size - s - 1] = free[0::2] + 1j * free[1::2]
+        e = np.diff(z)
+        stretch = np.abs(e) - rest
+        turn = np.angle(e[1:] / e[:-1])
+        # d|e|/de and d(angle of e)/de as complex numbers (x + i y components).
+        d_e = k_s * stretch * e / np.abs(e)
+        d_angle = 1j * e / np.abs(e) ** 2
+        d_e[1:] += k_b * turn * d_angle[1:]
+        d_e[:-1] -= k_b * turn * d_angle[:-1]
+        grad = np.zeros(size, complex)
+        grad[:-1] -= d_e
+        grad[1:] += d_e
+        grad = grad[s + 1:size - s - 1]
+        value = 0.5 * k_s * stretch @ stretch + 0.5 * k_b * turn @ turn
+        return value, np.column_stack([grad.real, grad.imag]).ravel()
+
+    ends = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
+    ends = ends[..., 0] + 1j * ends[..., 1]
+    yaws = np.angle(np.stack([trajectory[:, 1] - trajectory[:, 0],
+                              trajectory[:, -1] - trajectory[:, -2]], axis=1) @ [1, 1j])
+    yaws = np.unwrap(yaws, axis=0)
+    executed = []
+    for t in range(len(trajectory)):
+        for k in range(1 if t == 0 else substeps):
+            a = 1.0 if t == 0 else (k + 1) / substeps
+            pose = (ends[max(t - 1, 0)] * (1 - a) + ends[t] * a,
+                    yaws[max(t - 1, 0)] * (1 - a) + yaws[t] * a)
+            z = clamp(z, pose[0][0], pose[1][0], pose[0][1], pose[1][1])
+            free = np.column_stack([z.real, z.imag])[s + 1:size - s - 1].ravel()
+            found = minimize(energy, free, args=(z,), jac=True, method='L-BFGS-B',
+                             options={'gtol': 1e-9, 'ftol': 1e-15, 'maxiter': 5000})
+            z[s + 1:size - s - 1] = found.x[0::2] + 1j * found.x[1::2]
+        executed.append(np.column_stack([z.real, z.imag])[::s])
+    return np.array(executed)
+
+
+def test_an_independently_simulated_rod_takes_the_planned_shapes():
+    start, target = tasks.task('I->S')
+    result = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
+    executed = independent_execution(result.trajectory, start, substeps=2)
+    distance = np.linalg.norm(executed - result.trajectory, axis=-1)
+    # The refined SCOPE plan's first steps, for contrast: the rod does not take them.
+    scope_plan = plan_inextensible(start, target, 20, guide='angle').trajectory[:4]
+    scope_distance = np.linalg.norm(independent_execution(scope_plan, start, substeps=4)
+                                    - scope_plan, axis=-1)
+    print(f'I->S on an independent rod: scope_physical executed vs planned '
+          f'{1e3 * distance.mean():.4f} / {1e3 * distance.max():.4f} mm (mean / max); the '
+          f'refined SCOPE plan, first 4 steps, {1e3 * scope_distance.mean():.2f} mm (mean)')
+    assert distance.max() < 1e-5
+    assert scope_distance.mean() > 1e-3

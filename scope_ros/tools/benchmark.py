@@ -383,7 +383,8 @@ def task_figure(path, name, plans):
                            (axes[2], 'physical', 'scope_physical')):
         figures.plot_plan(ax, plans[f'{key}_executed'], label='executed on the rod',
                           linestyle='--', ends=False, color='black')
-        figures.plot_plan(ax, plans[key], title=f'{name}: {title}, planned and executed')
+        figures.plot_plan(ax, plans[key], title=f'{name}: {title}, planned and executed',
+                          label=f'{title}, planned')
     fig.tight_layout()
     fig.savefig(path)
     figures.plt.close(fig)

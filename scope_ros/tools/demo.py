@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from scope_ros.core import shapes
 from scope_ros.ros import interface, messages
-from scope_ros.ros.interface import LATCHED, PLAN_STATUS, RELIABLE
+from scope_ros.ros.interface import LATCHED, PLAN_STATUS, RELIABLE, STATE_STATUS
 from scope_ros.ros.methods import METHODS
 from scope_ros.sim import tasks
 from scope_ros.sim.cable_model import CABLE_MODELS
@@ -58,6 +58,7 @@ class Monitor(Node):
         self.plan_stamp_ns = None
         self.outcome = None
         self.seen_shape = threading.Event()
+        self.ready = threading.Event()
         self.settled = threading.Event()
         self.planned = threading.Event()
         self.create_subscription(Path, interface.CURRENT_SHAPE, self._on_shape,
@@ -95,6 +96,9 @@ class Monitor(Node):
             if status.name == PLAN_STATUS:
                 self.outcome = status
                 self.planned.set()
+            elif status.name == STATE_STATUS and status.message == 'ready':
+                # The planner has a current shape, and its statuses reach this node.
+                self.ready.set()
 
     def executed(self, step_ns):
         """
@@ -177,6 +181,9 @@ def run(args):
               f'(logs in {args.output_dir}/); task {args.task}')
         if not monitor.seen_shape.wait(args.timeout):
             print('demo: no current_shape from the mock gripper', file=sys.stderr)
+            return 1
+        if not monitor.ready.wait(args.timeout):
+            print('demo: the planner never said it was ready', file=sys.stderr)
             return 1
         sent = subprocess.run([executable('send_target'), '--shape', target_name,
                                '--timeout', str(args.timeout)],

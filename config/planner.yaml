@@ -14,4 +14,5 @@ scope_planner:
     solver_time_limit: 0.0  # s per plan; 0 = no limit
     planar_tolerance: 0.001 # m: largest distance of any point from the cable's plane
     dimension: 2            # 2: in the cable's plane; 3: in space
+    max_shape_age: 1.0      # s: a target whose current shape is older is refused; 0 = off
     replan_rate: 0.0        # Hz: closed-loop replanning while a plan streams; 0 = off

@@ -55,6 +55,9 @@ def make_planner(ros, solver=None, **overrides):
     from rclpy.parameter import Parameter
     from scope_ros.ros.planner_node import PlannerNode
     overrides.setdefault('step_duration', 0.01)
+    # Tests publish a current shape once and plan from it for a while: no age limit unless
+    # the test is about it.
+    overrides.setdefault('max_shape_age', 0.0)
     return ros.add(PlannerNode(solver=solver, context=ros.context, parameter_overrides=[
         Parameter(name, value=value) for name, value in overrides.items()]))
 
@@ -85,11 +88,11 @@ class Client:
         self.current_pub = self.node.create_publisher(Path, interface.CURRENT_SHAPE,
                                                       interface.RELIABLE)
         self.target_pub = self.node.create_publisher(Path, interface.TARGET_SHAPE,
-                                                     interface.RELIABLE)
+                                                     interface.REQUESTS)
         self.diagnostics = Collector()
         self.trajectories = Collector()
         self.node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self.diagnostics,
-                                      interface.RELIABLE)
+                                      interface.REQUESTS)
         self.node.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY,
                                       self.trajectories, interface.LATCHED)
 

@@ -138,3 +138,24 @@ def test_scope_physical_closed_loop_brings_the_rod_where_it_planned(ros):
     first_predicted = shapes.shape_error(first[-1], target)[0]
     assert reached <= first_predicted + 5e-4
     assert reached <= planner.param('reach_tolerance')
+
+
+def test_a_mock_started_after_a_plan_does_not_execute_it(ros):
+    planner = make_planner(ros, step_duration=0.05)
+    first = ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
+        Parameter('publish_rate', value=100.0), Parameter('max_speed', value=2.0)]))
+    loop = Loop(ros, 'restarted_mock_test')
+    start, target = tasks.task('QSW->HSW')
+    loop.send(planner, target)
+    assert loop.plans.wait_for()
+    assert wait_until(lambda: not planner.streaming)
+    # The robot's driver restarts: its new mock gets the latched plan, from before it started.
+    ros.executor.remove_node(first)
+    restarted = ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
+        Parameter('publish_rate', value=100.0), Parameter('max_speed', value=2.0)]))
+    assert wait_until(lambda: restarted.ignored_plans == 1)
+    assert restarted.sim.trajectory is None
+    np.testing.assert_array_equal(restarted.sim.shape, start)
+    # A new request is executed as usual.
+    loop.send(planner, tasks.benchmark_shape('QSW', 20, 'start'))
+    assert wait_until(lambda: restarted.sim.trajectory is not None)

@@ -5,6 +5,7 @@ Run after ``make build`` (``make test`` does it), with ``install/setup.bash`` so
 AMENT_PREFIX_PATH holds the package, as on a ROS machine.
 """
 
+import ast
 import os
 import signal
 import subprocess
@@ -40,10 +41,36 @@ def test_the_executables_are_where_ros2_run_looks(prefix, name):
     assert os.path.isfile(path) and os.access(path, os.X_OK), path
 
 
-def test_the_package_share_holds_package_xml_and_the_config():
+def test_the_package_share_holds_package_xml_the_config_and_the_launch_file():
     share = get_package_share_directory('scope_ros')
-    for name in ('package.xml', 'config/planner.yaml', 'config/mock_gripper.yaml'):
+    for name in ('package.xml', 'config/planner.yaml', 'config/mock_gripper.yaml',
+                 'launch/scope_ros.launch.py'):
         assert os.path.isfile(os.path.join(share, name)), name
+
+
+def test_the_launch_file_compiles_and_names_what_is_installed(prefix):
+    # launch is not on PyPI: the file is read, compiled and checked for what it names.
+    share = get_package_share_directory('scope_ros')
+    path = os.path.join(share, 'launch', 'scope_ros.launch.py')
+    with open(path, encoding='utf-8') as stream:
+        source = stream.read()
+    tree = ast.parse(source, path)
+    compile(tree, path, 'exec')
+    calls = [node for node in ast.walk(tree) if isinstance(node, ast.Call)]
+    nodes = [{k.arg: k.value.value for k in call.keywords if isinstance(k.value, ast.Constant)}
+             for call in calls if getattr(call.func, 'id', '') == 'Node']
+    assert [n['executable'] for n in nodes] == ['planner', 'mock_gripper']
+    for node in nodes:
+        assert node['package'] == 'scope_ros'
+        assert os.access(os.path.join(prefix, 'lib', 'scope_ros', node['executable']), os.X_OK)
+    files = [node.value for node in ast.walk(tree)
+             if isinstance(node, ast.Constant) and str(node.value).endswith('.yaml')]
+    assert sorted(files) == ['mock_gripper.yaml', 'planner.yaml']
+    for name in files:
+        assert os.path.isfile(os.path.join(share, 'config', name)), name
+    arguments = [call.args[0].value for call in calls
+                 if getattr(call.func, 'id', '') == 'DeclareLaunchArgument']
+    assert arguments == ['planner_params', 'mock_params', 'use_mock']
 
 
 def test_the_installed_planner_comes_up_and_plans_a_target_from_send_target(ros, prefix):

@@ -16,6 +16,7 @@ from scope_ros.ros import interface, messages, planner_node
 from scope_ros.ros.interface import LATCHED
 from scope_ros.ros.planner_node import PlannerNode
 from scope_ros.sim import tasks
+from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 import yaml
@@ -224,3 +225,44 @@ def test_a_target_that_is_not_a_resting_shape_is_planned_with_a_warning(ros):
     assert client.trajectories.wait_for()                    # planned all the same
     assert planner.set_parameters([Parameter('reach_tolerance', value=0.01)])[0].successful
     assert client.send(planner, None, target).level == DiagnosticStatus.OK
+
+
+def test_a_pose_in_another_frame_than_its_path_is_refused(ros, planner):
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    client.set_current(planner, start)
+    path = client.path(target, 'world')
+    path.poses[3].header = Header(frame_id='camera')
+    count = len(client.statuses())
+    client.target_pub.publish(path)
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) > count)
+    status = client.statuses()[count]
+    assert status.level == DiagnosticStatus.ERROR
+    assert status.message == ("rejected: target shape pose 3 is in frame 'camera' but the path "
+                              "in 'world': every pose must be in the path's frame (or leave it "
+                              'empty)')
+    assert planner.plan is None
+    # Poses with no frame of their own are in the path's.
+    for pose in path.poses:
+        pose.header = Header()
+    count = len(client.statuses())
+    client.target_pub.publish(path)
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) > count)
+    assert client.statuses()[count].level == DiagnosticStatus.OK
+
+
+def test_a_stale_current_shape_turns_the_state_to_warn_and_is_not_planned_from(ros):
+    planner = make_planner(ros, max_shape_age=0.3)
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    client.set_current(planner, start)                  # published once, then no more
+    assert client.diagnostics.wait_for(lambda _: any(
+        s.message.startswith('current_shape is stale: ')
+        for s in client.statuses(interface.STATE_STATUS)))
+    assert client.statuses(interface.STATE_STATUS)[-1].level == DiagnosticStatus.WARN
+    status = client.send(planner, None, target)
+    assert status.level == DiagnosticStatus.ERROR
+    assert status.message.startswith('rejected: the current shape is ')
+    assert 's old, beyond max_shape_age 0.30 s' in status.message and planner.plan is None
+    # Fresh again, it plans.
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK

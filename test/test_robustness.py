@@ -1,6 +1,7 @@
 """Robustness of the planner node: big inputs, preemption, failures, parameters, a storm."""
 
 import collections
+import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
@@ -245,3 +246,27 @@ def test_a_slow_request_during_a_replanning_stream_is_planned_not_superseded(ros
     status = client.statuses()[count]
     assert status.level == DiagnosticStatus.OK, status.message
     assert status_values(status)['request'] == '2' and planner.plans == 2
+
+
+def test_a_burst_of_500_targets_in_a_second_gets_500_statuses(ros):
+    planner = make_planner(ros)
+    client = Client(ros)
+    start = tasks.benchmark_shape('QSW', 20, 'start')
+    client.set_current(planner, start)
+    targets = [client.path(tasks.benchmark_shape(name, 20, 'target'))
+               for name in ('HSW', 'S', 'U', 'L')]
+    before = client.publish_target(tasks.benchmark_shape('HSW', 20, 'target'))
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) > before)
+    began = time.monotonic()
+    for k in range(500):
+        client.target_pub.publish(targets[k % 4])
+    sent_in = time.monotonic() - began
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) >= before + 501,
+                                       timeout=60.0)
+    ids = collections.Counter(int(status_values(s)['request'])
+                              for s in client.statuses()[before + 1:])
+    print(f'burst: 500 targets sent in {sent_in:.2f} s; {len(ids)} statuses, '
+          f'{sum(s.level == DiagnosticStatus.WARN for s in client.statuses()[before + 1:])} '
+          'of them superseded')
+    assert sent_in < 1.0
+    assert sorted(ids) == list(range(2, 502)) and set(ids.values()) == {1}

@@ -40,4 +40,15 @@ LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
 
 RELIABLE = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
-"""Requests, statuses and waypoints."""
+"""Waypoints and shapes."""
+
+REQUESTS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE)
+"""
+Targets, and the statuses that answer them: every target gets one status, also in a burst.
+
+A burst of 500 targets in one second arrives faster than the executor validates them (about a
+millisecond each), so the queue holds them meanwhile: 1000 deep, reliable, on both the
+subscriber and the publisher side (a writer keeping 10 overwrites what its reader has not yet
+taken). Bounded rather than KEEP_ALL, so that a flood of large paths cannot take the memory.
+"""

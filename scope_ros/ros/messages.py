@@ -14,6 +14,7 @@ from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, V
 from nav_msgs.msg import Path
 import numpy as np
 from scope_ros.core import shapes
+from scope_ros.core.shapes import ShapeError
 from scope_ros.ros.interface import LEFT_GRIPPER, RIGHT_GRIPPER
 from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
@@ -74,6 +75,26 @@ def path_to_points(path):
     """Return the positions of a nav_msgs/Path as an (M, 3) array."""
     return np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                      for p in path.poses], dtype=float).reshape(-1, 3)
+
+
+def check_pose_frames(path, name):
+    """
+    Refuse a Path with a pose in another frame than its header's (empty: the header's).
+
+    Such a pose's position would be mixed up with the others'.
+
+    Raises
+    ------
+    scope_ros.core.shapes.ShapeError
+        Naming the first such pose and both frames.
+
+    """
+    frame = path.header.frame_id
+    for i, pose in enumerate(path.poses):
+        own = pose.header.frame_id
+        if own and own != frame:
+            raise ShapeError(f"{name} pose {i} is in frame '{own}' but the path in '{frame}': "
+                             "every pose must be in the path's frame (or leave it empty)")
 
 
 def _xyz(point, plane_z):

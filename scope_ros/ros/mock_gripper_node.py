@@ -91,12 +91,23 @@ class MockGripperNode(Node):
                 lambda msg, side=side: self._on_waypoint(side, msg),
                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self._last_tick = self.get_clock().now()
+        self.started_ns = self._last_tick.nanoseconds
+        self.ignored_plans = 0
         self.timer = self.create_timer(1.0 / values['publish_rate'], self._tick)
         self.get_logger().info(
             f'mock gripper holding a {shape.shape[0]}-node cable, model '
             f'{values["cable_model"]}, max speed {values["max_speed"]} m/s')
 
     def _on_plan(self, msg):
+        stamp = messages.time_nanoseconds(msg.header.stamp)
+        if stamp < self.started_ns:
+            # A latched plan from before this mock started (a restarted driver): the robot
+            # must not execute a motion nobody asked it for now.
+            self.ignored_plans += 1
+            self.get_logger().warning(
+                f'plan ignored: stamped {(self.started_ns - stamp) * 1e-9:.1f} s before this '
+                'mock gripper started')
+            return
         trajectory, times = messages.trajectory_from_msg(msg, self.sim.shape.shape[1])
         try:
             self.sim.set_plan(trajectory, messages.time_nanoseconds(msg.header.stamp), times)
@@ -104,6 +115,8 @@ class MockGripperNode(Node):
             self.get_logger().error(f'plan ignored: {error}')
 
     def _on_waypoint(self, side, msg):
+        if messages.time_nanoseconds(msg.header.stamp) < self.started_ns:
+            return                          # of a plan from before this mock started
         position = [msg.pose.position.x, msg.pose.position.y, msg.pose.position.z]
         self.sim.add_waypoint(side, position[:self.sim.shape.shape[1]],
                               messages.quaternion_to_yaw(msg.pose.orientation),

@@ -64,6 +64,8 @@ PARAMETERS = (
          "cable's plane (the current shape's z)", 0.0, 10.0),
     Spec('dimension', 2, "2: plan in the cable's plane (input z must be constant); 3: plan in "
          'space (Path z used; gripper orientation from the end tangents)', 2, 3),
+    Spec('max_shape_age', 1.0, 'a target whose current_shape is older than this (s) is refused, '
+         'and the state status warns; 0 = no limit', 0.0, 3600.0),
     Spec('replan_rate', 0.0, 'closed loop: while a plan streams, replan from the latest '
          'current_shape to its target over the remaining steps this often (Hz); 0 = off',
          0.0, 100.0),
@@ -114,12 +116,13 @@ class PlannerNode(Node):
         self.waypoint_pubs = [self.create_publisher(PoseStamped, interface.waypoint_topic(side),
                                                     RELIABLE) for side in interface.GRIPPERS]
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS,
-                                                     RELIABLE)
+                                                     interface.REQUESTS)
         # Best effort accepts both reliable and best-effort publishers (e.g. a perception
         # node using sensor QoS); only the latest shape matters.
         self.create_subscription(Path, interface.CURRENT_SHAPE, self._on_current,
                                  qos_profile_sensor_data)
-        self.create_subscription(Path, interface.TARGET_SHAPE, self._on_target, RELIABLE)
+        self.create_subscription(Path, interface.TARGET_SHAPE, self._on_target,
+                                 interface.REQUESTS)
         self.create_timer(1.0, self._report_state)
         self._solved_signal = self.create_guard_condition(self._on_solved,
                                                           callback_group=self._plan_group)
@@ -158,6 +161,7 @@ class PlannerNode(Node):
             request_id = self.requests
             current = self._current
         try:
+            self._check_fresh(current)
             job = self._job(request_id, msg, None if current is None else current[0])
         except ValueError as error:  # ShapeError included: the request cannot be planned
             self._report(request_id, DiagnosticStatus.ERROR, f'rejected: {error}')
@@ -170,11 +174,26 @@ class PlannerNode(Node):
         if replaced is not None:
             self._report_superseded(replaced)
 
+    def _shape_age(self, current):
+        """Return the age (s) of a (message, receive time) current shape."""
+        return (self.get_clock().now() - current[1]).nanoseconds * 1e-9
+
+    def _check_fresh(self, current):
+        limit = self.param('max_shape_age')
+        if current is not None and limit > 0.0:
+            age = self._shape_age(current)
+            if age > limit:
+                raise ShapeError(
+                    f'the current shape is {age:.2f} s old, beyond max_shape_age {limit:.2f} s: '
+                    'is the cable still observed (current_shape published)?')
+
     def _job(self, request_id, target_msg, current):
         """Validate a request against the current shape and snapshot the parameters for it."""
         if current is None:
             raise ShapeError('no current_shape received yet: nothing to plan from')
         dimension = self.param('dimension')
+        messages.check_pose_frames(current, 'current shape')
+        messages.check_pose_frames(target_msg, 'target shape')
         method = self.param('method')
         if dimension == 3 and method in PLANAR_METHODS:
             raise ShapeError(f'method {method} is planar: set dimension to 2, or use scope')
@@ -346,10 +365,16 @@ class PlannerNode(Node):
             self._publish_status(interface.STATE_STATUS, DiagnosticStatus.WARN,
                                  'waiting for current_shape', values)
             return
-        age = (self.get_clock().now() - current[1]).nanoseconds * 1e-9
-        self._publish_status(interface.STATE_STATUS, DiagnosticStatus.OK, 'ready', values + [
-            ('current_shape_points', len(current[0].poses)),
-            ('current_shape_age_s', f'{age:.3f}')])
+        age = self._shape_age(current)
+        limit = self.param('max_shape_age')
+        values += [('current_shape_points', len(current[0].poses)),
+                   ('current_shape_age_s', f'{age:.3f}')]
+        if 0.0 < limit < age:
+            self._publish_status(interface.STATE_STATUS, DiagnosticStatus.WARN,
+                                 f'current_shape is stale: {age:.1f} s old, beyond '
+                                 f'max_shape_age {limit:.1f} s', values)
+            return
+        self._publish_status(interface.STATE_STATUS, DiagnosticStatus.OK, 'ready', values)
 
     def _publish_status(self, name, level, message, values):
         status = messages.diagnostic_status(name, level, message, values,

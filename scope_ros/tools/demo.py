@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from scope_ros.core import shapes
 from scope_ros.ros import interface, messages
+from scope_ros.ros.blas import limit_blas_threads
 from scope_ros.ros.interface import LATCHED, PLAN_STATUS, RELIABLE, STATE_STATUS
 from scope_ros.ros.methods import METHODS
 from scope_ros.sim import tasks
@@ -246,6 +247,7 @@ def _summarise(args, monitor, target, settled, executed_for):
 
 def main(argv=None):
     """Run the demo from the command line."""
+    limit_blas_threads()
     return run(parse_args(sys.argv[1:] if argv is None else argv))
 
 

@@ -25,7 +25,8 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from scope_ros.ros import interface, messages
-from scope_ros.ros.interface import PLAN_STATUS, RELIABLE
+from scope_ros.ros.blas import limit_blas_threads
+from scope_ros.ros.interface import PLAN_STATUS, REQUESTS
 from scope_ros.sim import tasks
 from std_msgs.msg import Header
 
@@ -78,11 +79,11 @@ class TargetSender(Node):
 
     def __init__(self, topic, **kwargs):
         super().__init__('send_target', **kwargs)
-        self.publisher = self.create_publisher(Path, topic, RELIABLE)
+        self.publisher = self.create_publisher(Path, topic, REQUESTS)
         self.outcome = None
         self._sent = False
         self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_diagnostics,
-                                 RELIABLE)
+                                 REQUESTS)
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
@@ -106,6 +107,7 @@ def main(argv=None):
     """Send one target; return 0 if planned, 1 if refused or invalid, 2 on timeout."""
     argv = sys.argv if argv is None else argv
     args = parse_args(remove_ros_args(argv)[1:])
+    limit_blas_threads()
     try:
         points = target_points(args)
     except (OSError, ValueError) as error:

@@ -1,6 +1,7 @@
 """Robustness of the planner node: big inputs, preemption, failures, parameters, a storm."""
 
 import collections
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -8,13 +9,15 @@ from geometry_msgs.msg import PoseStamped
 from helpers import Client, Collector, GatedSolver, make_planner, status_values, WAIT
 from helpers import wait_until
 from hypothesis import given, HealthCheck, settings, strategies as st
+from nav_msgs.msg import Path
 import numpy as np
 from rclpy.parameter import Parameter
 from scope_ros import core
 from scope_ros.core import shapes
 from scope_ros.ros import interface, messages
-from scope_ros.ros.interface import RELIABLE
+from scope_ros.ros.interface import LATCHED, RELIABLE
 from scope_ros.sim import tasks
+from std_srvs.srv import Trigger
 
 
 def test_a_target_in_another_frame_is_refused(ros):
@@ -270,3 +273,60 @@ def test_a_burst_of_500_targets_in_a_second_gets_500_statuses(ros):
           'of them superseded')
     assert sent_in < 1.0
     assert sorted(ids) == list(range(2, 502)) and set(ids.values()) == {1}
+
+
+def test_cancel_stops_the_stream_and_says_so(ros):
+    planner = make_planner(ros, step_duration=0.1)
+    client = Client(ros)
+    left = Collector()
+    client.node.create_subscription(PoseStamped, interface.waypoint_topic('left_gripper'), left,
+                                    RELIABLE)
+    cancel = client.node.create_client(Trigger, f'/{interface.PLANNER_NODE}/cancel')
+    assert cancel.wait_for_service(timeout_sec=WAIT)
+    assert call(cancel).success is False                     # nothing streams yet
+    start, target = tasks.task('QSW->HSW')
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    assert left.wait_for(lambda msgs: len(msgs) >= 3)
+    count = len(client.statuses())
+    response = call(cancel)
+    assert response.success and response.message.startswith('cancelled: the waypoints of '
+                                                            'target 1 stopped after step ')
+    assert not planner.streaming
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) > count)
+    status = client.statuses()[count]
+    assert status.level == DiagnosticStatus.WARN and status.message == response.message
+    sent = len(left.messages)
+    # A whole state period later (1 s, ten steps) no waypoint has followed.
+    states = len(client.statuses(interface.STATE_STATUS))
+    assert client.diagnostics.wait_for(
+        lambda _: len(client.statuses(interface.STATE_STATUS)) >= states + 2)
+    assert len(left.messages) == sent < 20
+
+
+def test_each_gripper_gets_its_planned_path_stamped_step_by_step(ros):
+    planner = make_planner(ros, step_duration=0.25)
+    client = Client(ros)
+    start, target = tasks.task('U->QSW')
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    paths = [Collector(), Collector()]
+    late = ros.node('path_subscriber')
+    for side, collector in zip(interface.GRIPPERS, paths):
+        late.create_subscription(Path, interface.path_topic(side), collector, LATCHED)
+    assert all(collector.wait_for() for collector in paths)
+    plan = planner.plan.trajectory
+    stamp = messages.time_nanoseconds(client.trajectories.messages[-1].header.stamp)
+    for node, collector in zip((0, -1), paths):
+        path = collector.messages[-1]
+        assert path.header.frame_id == 'world' and len(path.poses) == len(plan)
+        np.testing.assert_array_equal(messages.path_to_points(path)[:, :2], plan[:, node])
+        assert [messages.time_nanoseconds(p.header.stamp) for p in path.poses] == [
+            stamp + k * 250_000_000 for k in range(len(plan))]
+
+
+def call(client):
+    """Call a Trigger service and wait for its response."""
+    future = client.call_async(Trigger.Request())
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(WAIT)
+    return future.result()

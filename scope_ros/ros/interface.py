@@ -27,6 +27,15 @@ def waypoint_topic(side):
     return f'{side}/waypoint'
 
 
+def path_topic(side):
+    """Return the topic of one gripper's whole planned path (latched)."""
+    return f'{side}/path'
+
+
+CANCEL = '~/cancel'
+"""The planner's service (std_srvs/Trigger) that stops the waypoint stream."""
+
+
 PLAN_STATUS = f'{PLANNER_NODE}: plan'
 """Name of the one diagnostic status each target gets."""
 

@@ -16,7 +16,7 @@ import numpy as np
 from scope_ros.core import shapes
 from scope_ros.core.shapes import ShapeError
 from scope_ros.ros.interface import LEFT_GRIPPER, RIGHT_GRIPPER
-from std_msgs.msg import ColorRGBA
+from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -164,6 +164,28 @@ def waypoint_msg(position, direction, header, plane_z=0.0):
     msg.pose = Pose(position=Point(x=x, y=y, z=z),
                     orientation=direction_to_quaternion(direction))
     return msg
+
+
+def gripper_paths(trajectory, frame_id, stamp_ns, step_ns, plane_z=0.0):
+    """
+    Return each gripper's planned poses as a nav_msgs/Path, one pose per step at its due time.
+
+    Pose k of a gripper is stamped ``stamp_ns + k * step_ns``, its x axis along the end segment
+    it clamps (as the waypoints are); the Paths are stamped ``stamp_ns``.
+
+    Returns
+    -------
+    tuple of nav_msgs/Path
+        ``(left gripper's, right gripper's)``.
+
+    """
+    positions, directions = shapes.gripper_directions(trajectory)
+    header = Header(frame_id=frame_id, stamp=time_from_nanoseconds(stamp_ns))
+    due = [Header(frame_id=frame_id, stamp=time_from_nanoseconds(stamp_ns + k * step_ns))
+           for k in range(len(trajectory))]
+    return tuple(Path(header=header, poses=[
+        waypoint_msg(positions[k, j], directions[k, j], due[k], plane_z)
+        for k in range(len(trajectory))]) for j in range(2))
 
 
 def shapes_to_markers(trajectory, header, plane_z=0.0, namespace='scope_plan'):

@@ -31,6 +31,7 @@ from scope_ros.ros.methods import METHODS, Methods, PLANAR_METHODS
 from scope_ros.ros.parameters import declare, Spec
 from scope_ros.ros.worker import Job, PlanWorker, Replan, replan_latency, Settings, Stream
 from std_msgs.msg import Header
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -115,6 +116,8 @@ class PlannerNode(Node):
         self.markers_pub = self.create_publisher(MarkerArray, interface.PLANNED_SHAPES, LATCHED)
         self.waypoint_pubs = [self.create_publisher(PoseStamped, interface.waypoint_topic(side),
                                                     RELIABLE) for side in interface.GRIPPERS]
+        self.path_pubs = [self.create_publisher(Path, interface.path_topic(side), LATCHED)
+                          for side in interface.GRIPPERS]
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS,
                                                      interface.REQUESTS)
         # Best effort accepts both reliable and best-effort publishers (e.g. a perception
@@ -126,6 +129,9 @@ class PlannerNode(Node):
         self.create_timer(1.0, self._report_state)
         self._solved_signal = self.create_guard_condition(self._on_solved,
                                                           callback_group=self._plan_group)
+        # In the plan group: a cancel and a waypoint never interleave.
+        self.create_service(Trigger, interface.CANCEL, self._on_cancel,
+                            callback_group=self._plan_group)
         self.worker = PlanWorker(self.solver.solve, self._solved_signal.trigger)
         self.get_logger().info('SCOPE planner ready: waiting for current_shape and target_shape')
 
@@ -308,6 +314,22 @@ class PlannerNode(Node):
         self.gripper_pub.publish(
             messages.gripper_trajectory_to_msg(trajectory, header, step, z))
         self.markers_pub.publish(messages.shapes_to_markers(trajectory, header, z))
+        for publisher, path in zip(self.path_pubs, messages.gripper_paths(
+                trajectory, job.frame_id, stamp_ns, int(round(step * 1e9)), z)):
+            publisher.publish(path)
+
+    def _on_cancel(self, request, response):
+        stream = self._stream
+        if stream is None:
+            response.success, response.message = False, 'nothing to cancel: no plan is streaming'
+            return response
+        self._stop_stream()
+        job = stream.job
+        response.success = True
+        response.message = (f'cancelled: the waypoints of target {job.request_id} stopped after '
+                            f'step {stream.next_step - 1} of {len(stream.positions) - 1}')
+        self._report(job.request_id, DiagnosticStatus.WARN, response.message)
+        return response
 
     def _stop_stream(self):
         # A new plan replaces the stream of the old one: no stale waypoint after the switch.

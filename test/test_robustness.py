@@ -40,12 +40,18 @@ def test_a_target_of_100000_poses_is_resampled_and_planned(ros):
     np.testing.assert_allclose(planner.plan.trajectory[-1], target, atol=1e-6)
 
 
-def test_a_new_target_preempts_the_streaming_plan(ros):
+def streaming_planner(ros):
+    """Return a planner of 0.1 s steps, a client, and the left gripper's waypoints."""
     planner = make_planner(ros, step_duration=0.1)
     client = Client(ros)
     left = Collector()
     client.node.create_subscription(PoseStamped, interface.waypoint_topic('left_gripper'), left,
                                     RELIABLE)
+    return planner, client, left
+
+
+def test_a_new_target_preempts_the_streaming_plan(ros):
+    planner, client, left = streaming_planner(ros)
     start, first_target = tasks.task('QSW->HSW')
     assert client.send(planner, start, first_target).level == DiagnosticStatus.OK
     assert client.trajectories.wait_for()
@@ -276,11 +282,7 @@ def test_a_burst_of_500_targets_in_a_second_gets_500_statuses(ros):
 
 
 def test_cancel_stops_the_stream_and_says_so(ros):
-    planner = make_planner(ros, step_duration=0.1)
-    client = Client(ros)
-    left = Collector()
-    client.node.create_subscription(PoseStamped, interface.waypoint_topic('left_gripper'), left,
-                                    RELIABLE)
+    planner, client, left = streaming_planner(ros)
     cancel = client.node.create_client(Trigger, f'/{interface.PLANNER_NODE}/cancel')
     assert cancel.wait_for_service(timeout_sec=WAIT)
     assert call(cancel).success is False                     # nothing streams yet

@@ -113,14 +113,19 @@ def length_error(shape, cable_length):
 
 def tangents(shape):
     """
-    Return the unit tangent at each node of a shape (N, d): segment directions, averaged inside.
+    Return the unit tangent at each node: segment directions, averaged inside.
 
     The end nodes take their end segment's direction, interior nodes the normalised sum of their
     two segments' directions; a node with no direction gets a zero vector.
 
+    Parameters
+    ----------
+    shape : array_like, shape (..., N, d)
+        A shape, or a trajectory of shapes.
+
     Returns
     -------
-    numpy.ndarray, shape (N, d)
+    numpy.ndarray, shape (..., N, d)
 
     """
     def normalised(vectors):
@@ -130,10 +135,11 @@ def tangents(shape):
             return np.divide(vectors, norm, out=np.zeros_like(vectors), where=norm > 0.0)
 
     shape = np.asarray(shape, dtype=float)
-    if shape.shape[0] < 2:
+    if shape.shape[-2] < 2:
         return np.zeros_like(shape)
     unit = normalised(segments(shape))
-    return normalised(np.concatenate([unit[:1], unit[:-1] + unit[1:], unit[-1:]], axis=0))
+    return normalised(np.concatenate([unit[..., :1, :], unit[..., :-1, :] + unit[..., 1:, :],
+                                      unit[..., -1:, :]], axis=-2))
 
 
 def end_yaws(shape):

@@ -15,12 +15,19 @@ from nav_msgs.msg import Path
 import numpy as np
 from scope_ros.core import shapes
 from scope_ros.core.shapes import ShapeError
+from scope_ros.ros import cdr
 from scope_ros.ros.interface import LEFT_GRIPPER, RIGHT_GRIPPER
 from std_msgs.msg import ColorRGBA, Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 NANOSECONDS = 1_000_000_000
+
+MAX_MARKER_SHAPES = 50
+"""Shapes a plan's RViz markers show at the most."""
+
+MAX_MARKER_POINTS = 100
+"""Points each marker strip shows at the most."""
 
 
 def direction_to_quaternion(direction):
@@ -36,6 +43,28 @@ def direction_to_quaternion(direction):
     cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
     cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
     return Quaternion(x=-sy * sp, y=cy * sp, z=sy * cp, w=cy * cp)
+
+
+def direction_quaternions(directions):
+    """
+    Return the quaternions (x, y, z, w) of :func:`direction_to_quaternion` for many directions.
+
+    Parameters
+    ----------
+    directions : array_like, shape (..., 2) or (..., 3)
+        Where each frame's x axis is to point (need not be unit length).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 4)
+
+    """
+    v = np.asarray(directions, dtype=float)
+    z = v[..., 2] if v.shape[-1] > 2 else np.zeros(v.shape[:-1])
+    yaw = np.arctan2(v[..., 1], v[..., 0])
+    pitch = -np.arctan2(z, np.hypot(v[..., 0], v[..., 1]))
+    cy, sy, cp, sp = np.cos(yaw / 2), np.sin(yaw / 2), np.cos(pitch / 2), np.sin(pitch / 2)
+    return np.stack([-sy * sp, cy * sp, sy * cp, cy * cp], axis=-1)
 
 
 def quaternion_to_direction(q):
@@ -136,6 +165,39 @@ def trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     return msg
 
 
+def _in_space(points, plane_z):
+    """Return points (..., d) as (..., 3): in 2D at z = plane_z."""
+    points = np.asarray(points, dtype=float)
+    if points.shape[-1] == 3:
+        return points
+    return np.concatenate([points, np.full(points.shape[:-1] + (1,), float(plane_z))], axis=-1)
+
+
+def _times_ns(count, step_duration):
+    return [int(round(t * step_duration * NANOSECONDS)) for t in range(count)]
+
+
+def trajectory_bytes(trajectory, frame_id, stamp_ns, step_duration, plane_z=0.0):
+    """
+    Return :func:`trajectory_to_msg`'s message serialized, built from the arrays (fast).
+
+    The same message, byte for byte but for CDR's padding (tested by deserializing it).
+    """
+    return cdr.multidof_trajectory(stamp_ns, frame_id, node_joint_names(trajectory.shape[1]),
+                                   _in_space(trajectory, plane_z),
+                                   direction_quaternions(shapes.tangents(trajectory)),
+                                   _times_ns(len(trajectory), step_duration))
+
+
+def gripper_trajectory_bytes(trajectory, frame_id, stamp_ns, step_duration, plane_z=0.0):
+    """Return :func:`gripper_trajectory_to_msg`'s message serialized, built from the arrays."""
+    positions, directions = shapes.gripper_directions(trajectory)
+    return cdr.multidof_trajectory(stamp_ns, frame_id, [LEFT_GRIPPER, RIGHT_GRIPPER],
+                                   _in_space(positions, plane_z),
+                                   direction_quaternions(directions),
+                                   _times_ns(len(trajectory), step_duration))
+
+
 def trajectory_from_msg(msg, dimension=2):
     """Return the shapes (T, N, d) and times (T,) of a planned-trajectory message."""
     trajectory = np.array(
@@ -188,16 +250,28 @@ def gripper_paths(trajectory, frame_id, stamp_ns, step_ns, plane_z=0.0):
         for k in range(len(trajectory))]) for j in range(2))
 
 
-def shapes_to_markers(trajectory, header, plane_z=0.0, namespace='scope_plan'):
+def _evenly(count, most):
+    """Return up to ``most`` indices of ``count``, evenly spread, first and last included."""
+    return np.unique(np.round(np.linspace(0, count - 1, min(count, most))).astype(int))
+
+
+def shapes_to_markers(trajectory, header, plane_z=0.0, namespace='scope_plan',
+                      max_shapes=MAX_MARKER_SHAPES, max_points=MAX_MARKER_POINTS):
     """
     Return a MarkerArray with one LINE_STRIP per planned shape, red (start) to blue (target).
 
-    The first marker is a DELETEALL so that a shorter plan leaves no stale strips in RViz.
+    The first marker is a DELETEALL so that a shorter plan leaves no stale strips in RViz. A
+    large plan shows ``max_shapes`` of its shapes, each by ``max_points`` of its nodes (evenly
+    spread, the ends kept): a picture for RViz, not the plan (that is planned_trajectory), and
+    one built in milliseconds at any size.
     """
     markers = MarkerArray(markers=[Marker(header=header, ns=namespace,
                                           action=Marker.DELETEALL)])
     last = max(trajectory.shape[0] - 1, 1)
-    for t, shape in enumerate(trajectory):
+    nodes = _evenly(trajectory.shape[1], max_points)
+    for t in _evenly(trajectory.shape[0], max_shapes):
+        shape = trajectory[t, nodes]
+        t = int(t)
         s = t / last
         marker = Marker(header=header, ns=namespace, id=t, type=Marker.LINE_STRIP,
                         action=Marker.ADD)

@@ -310,9 +310,11 @@ class PlannerNode(Node):
         header = Header(frame_id=job.frame_id, stamp=messages.time_from_nanoseconds(stamp_ns))
         z = job.request.plane_z
         trajectory = result.trajectory
-        self.trajectory_pub.publish(messages.trajectory_to_msg(trajectory, header, step, z))
-        self.gripper_pub.publish(
-            messages.gripper_trajectory_to_msg(trajectory, header, step, z))
+        # The plan first, written straight as its bytes: what waits on it waits least.
+        self.trajectory_pub.publish(messages.trajectory_bytes(
+            trajectory, job.frame_id, stamp_ns, step, z))
+        self.gripper_pub.publish(messages.gripper_trajectory_bytes(
+            trajectory, job.frame_id, stamp_ns, step, z))
         self.markers_pub.publish(messages.shapes_to_markers(trajectory, header, z))
         for publisher, path in zip(self.path_pubs, messages.gripper_paths(
                 trajectory, job.frame_id, stamp_ns, int(round(step * 1e9)), z)):

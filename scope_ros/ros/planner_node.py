@@ -162,6 +162,7 @@ class PlannerNode(Node):
             self._current = (msg, self.get_clock().now())
 
     def _on_target(self, msg):
+        received_at = time.perf_counter()
         with self._lock:
             self.requests += 1
             request_id = self.requests
@@ -176,6 +177,7 @@ class PlannerNode(Node):
             self._report(request_id, DiagnosticStatus.ERROR,
                          f'rejected: cannot read the target: {type(error).__name__}: {error}')
             return
+        job.received_at = received_at
         replaced = self.worker.submit(job)
         if replaced is not None:
             self._report_superseded(replaced)
@@ -238,7 +240,7 @@ class PlannerNode(Node):
             self.plans += 1
             self._generation += 1
         stamp_ns = self.get_clock().now().nanoseconds
-        self._publish_plan(result, job, stamp_ns)
+        in_node = self._publish_plan(result, job, stamp_ns) - job.received_at
         self._stream = Stream.of(result, job, stamp_ns, self._generation)
         self._send_waypoint()
         if self._stream is not None:
@@ -256,6 +258,7 @@ class PlannerNode(Node):
         self._report(job.request_id, level, message, values + [
             ('max_length_error_m', f'{result.max_length_error:.6f}'),
             ('predicted_final_error_m', f'{result.final_error:.6f}'),
+            ('node_latency_s', f'{in_node:.6f}'),
             ('smoothness', f'{result.smoothness:.6f}'),
             ('cable_length_m', f'{result.cable_length:.6f}'),
             ('num_points', result.trajectory.shape[1]),
@@ -305,7 +308,7 @@ class PlannerNode(Node):
                                             time.perf_counter()), warm_start=self.plan))
 
     def _publish_plan(self, result, job, stamp_ns):
-        """Publish the plan's messages stamped ``stamp_ns``."""
+        """Publish the plan's messages stamped ``stamp_ns``; return when the plan went out."""
         step = job.settings.step_duration
         header = Header(frame_id=job.frame_id, stamp=messages.time_from_nanoseconds(stamp_ns))
         z = job.request.plane_z
@@ -313,12 +316,14 @@ class PlannerNode(Node):
         # The plan first, written straight as its bytes: what waits on it waits least.
         self.trajectory_pub.publish(messages.trajectory_bytes(
             trajectory, job.frame_id, stamp_ns, step, z))
+        published = time.perf_counter()
         self.gripper_pub.publish(messages.gripper_trajectory_bytes(
             trajectory, job.frame_id, stamp_ns, step, z))
         self.markers_pub.publish(messages.shapes_to_markers(trajectory, header, z))
         for publisher, path in zip(self.path_pubs, messages.gripper_paths(
                 trajectory, job.frame_id, stamp_ns, int(round(step * 1e9)), z)):
             publisher.publish(path)
+        return published
 
     def _on_cancel(self, request, response):
         stream = self._stream

@@ -7,6 +7,9 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from scope_ros.ros.blas import limit_blas_threads
 
+SWITCH_INTERVAL = 2e-4
+"""Seconds a thread runs before another may take the interpreter (Python's default: 5e-3)."""
+
 
 def run(node_class, args=None):
     """
@@ -16,6 +19,9 @@ def run(node_class, args=None):
     reason on stderr instead of a traceback.
     """
     limit_blas_threads()
+    # The executor hands a request to the solver thread and the plan back: with Python's
+    # default 5 ms switch interval each hand-over can wait that long for the interpreter.
+    sys.setswitchinterval(SWITCH_INTERVAL)
     rclpy.init(args=args)
     node = None
     try:

@@ -88,6 +88,8 @@ class Job:
     frame_id: str
     replan: typing.Optional[Replan] = None
     warm_start: typing.Optional[PlanResult] = None
+    received_at: float = 0.0
+    """time.perf_counter() when its request arrived (for the node's latency)."""
 
     @property
     def is_replan(self):

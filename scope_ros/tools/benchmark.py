@@ -511,6 +511,9 @@ def parse_args(argv):
                         help='also measure N in {20,50,100,200} x T in {20,50,100}')
     parser.add_argument('--scaling-only', action='store_true',
                         help='measure only the scaling grid (implies --scaling)')
+    parser.add_argument('--ros-latency', action='store_true',
+                        help='measure only the ROS latency: the installed planner in its own '
+                        'process, 100 sequential targets over DDS, and one N = T = 500 plan')
     parser.add_argument('--scaling-point', nargs=3, metavar=('N', 'T', 'PATH'),
                         help=argparse.SUPPRESS)
     return parser.parse_args(argv)
@@ -526,6 +529,16 @@ def main(argv=None):
         return 0
     os.makedirs(args.output_dir, exist_ok=True)
     machine = machine_description()
+    if args.ros_latency:
+        from scope_ros.tools import latency
+        progress('ROS latency: 100 sequential targets, then one N = T = 500 plan')
+        rows = latency.sequential()
+        write_csv(os.path.join(args.output_dir, 'ros_latency.csv'), rows)
+        text = f'Measured on {machine}.\n\n' + latency.markdown(rows, latency.large())
+        with open(os.path.join(args.output_dir, 'ros_latency.md'), 'w', encoding='utf-8') as out:
+            out.write(text)
+        print(text)
+        return 0
     if args.scaling_only:
         text = f'Measured on {machine}.\n\n' + scaling_markdown(run_scaling(args.output_dir))
         with open(os.path.join(args.output_dir, 'scaling.md'), 'w', encoding='utf-8') as out:

@@ -1,0 +1,208 @@
+"""
+The ROS interface's latency, measured across processes (``benchmark --ros-latency``).
+
+The installed planner runs as its own process; this process publishes the cable's shape at
+20 Hz, sends targets one after the other and times each from publishing ``target_shape`` to
+receiving ``planned_trajectory`` (as bytes: the receiver's own deserialization is not the
+planner's latency), over DDS on this machine. A second run plans N = T = 500 and watches the
+planner's 1 Hz state status meanwhile: a callback that held the planner's executor would show
+as a gap.
+"""
+
+import os
+import signal
+import subprocess
+import threading
+import time
+
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from scope_ros.ros import interface, messages
+from scope_ros.sim import tasks
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+WAIT = 60.0
+"""Seconds to wait for any one answer."""
+
+
+class Client(Node):
+    """Publishes the current shape and targets; notes when plans and statuses arrive."""
+
+    def __init__(self, **kwargs):
+        super().__init__('scope_latency_client', **kwargs)
+        self.current_pub = self.create_publisher(Path, interface.CURRENT_SHAPE,
+                                                 interface.RELIABLE)
+        self.target_pub = self.create_publisher(Path, interface.TARGET_SHAPE,
+                                                interface.REQUESTS)
+        self.current = None
+        self.plans = []                  # (arrival perf_counter, bytes)
+        self.statuses = []               # (arrival perf_counter, DiagnosticStatus)
+        self._condition = threading.Condition()
+        # The plans on a node and executor of their own: an arrival is noted at once, not
+        # after a status or a shape this process is busy with.
+        self.receiver = Node('scope_latency_receiver', **kwargs)
+        self.receiver.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY,
+                                          self._on_plan, interface.LATCHED, raw=True)
+        self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_status,
+                                 interface.REQUESTS)
+        self.create_timer(0.05, self._publish_current)
+
+    def _publish_current(self):
+        if self.current is not None:
+            self.current_pub.publish(self.current)
+
+    def _on_plan(self, data):
+        with self._condition:
+            self.plans.append((time.perf_counter(), data))
+            self._condition.notify_all()
+
+    def _on_status(self, msg):
+        now = time.perf_counter()
+        with self._condition:
+            self.statuses.extend((now, status) for status in msg.status)
+            self._condition.notify_all()
+
+    def wait(self, predicate, timeout=WAIT):
+        """Wait until ``predicate()`` holds; return whether it did."""
+        with self._condition:
+            return self._condition.wait_for(predicate, timeout)
+
+    def _answers(self):
+        return sum(s.name == interface.PLAN_STATUS for _, s in self.statuses)
+
+    def plan_now(self, target):
+        """
+        Send a target; return (seconds to the plan's arrival, the plan (T, N, 2)).
+
+        (None, None) when the planner refused it (before it has a current shape, say).
+        """
+        count, answers = len(self.plans), self._answers()
+        path = messages.shape_to_path(target, Header(frame_id='world'))
+        began = time.perf_counter()
+        self.target_pub.publish(path)
+        if not self.wait(lambda: len(self.plans) > count or self._answers() > answers):
+            raise RuntimeError('no answer from the planner')
+        if not self.wait(lambda: self._answers() > answers):
+            raise RuntimeError('a plan came without its status')
+        status = [s for _, s in self.statuses if s.name == interface.PLAN_STATUS][answers]
+        if not status.message.startswith('planned'):
+            return None, None
+        if not self.wait(lambda: len(self.plans) > count):
+            raise RuntimeError('no plan for a planned target')
+        arrived, data = self.plans[count]
+        plan = messages.trajectory_from_msg(deserialize_message(data, MultiDOFJointTrajectory))
+        return arrived - began, plan[0]
+
+
+def _planner(extra):
+    prefix = get_package_prefix('scope_ros')
+    share = get_package_share_directory('scope_ros')
+    return subprocess.Popen(
+        [os.path.join(prefix, 'lib', 'scope_ros', 'planner'), '--ros-args', '--params-file',
+         os.path.join(share, 'config', 'planner.yaml'), '-p', 'step_duration:=0.01', *extra],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _session(extra, work):
+    """Start a planner process and a client; run ``work(client)``; stop both."""
+    context = Context()
+    rclpy.init(context=context)
+    client = Client(context=context)
+    executors = [SingleThreadedExecutor(context=context) for _ in range(2)]
+    executors[0].add_node(client)
+    executors[1].add_node(client.receiver)
+    spinners = [threading.Thread(target=e.spin, daemon=True) for e in executors]
+    for spinner in spinners:
+        spinner.start()
+    planner = _planner(extra)
+    try:
+        return work(client)
+    finally:
+        planner.send_signal(signal.SIGINT)
+        try:
+            planner.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            planner.kill()
+        for executor, spinner in zip(executors, spinners):
+            executor.shutdown()
+            spinner.join()
+        client.receiver.destroy_node()
+        client.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _switch_to(client, start, target):
+    """Make ``start`` the planner's current shape: plan until a plan starts from it."""
+    client.current = messages.shape_to_path(start, Header(frame_id='world'))
+    if not client.wait(lambda: client.target_pub.get_subscription_count() > 0):
+        raise RuntimeError('no planner subscribed to target_shape')
+    for _ in range(200):
+        _, plan = client.plan_now(target)
+        if plan is not None and np.array_equal(plan[0], start):
+            return
+        client.wait(lambda: False, timeout=0.05)     # let the shape reach the planner
+    raise RuntimeError('the planner never planned from the new current shape')
+
+
+def sequential(requests=100, num_points=20):
+    """Time ``requests`` sequential plans (the paper's four tasks in turn); return rows."""
+    names = list(tasks.TASKS)
+    per_task = requests // len(names)
+
+    def work(client):
+        rows = []
+        for name in names:
+            start, target = tasks.task(name, num_points)
+            _switch_to(client, start, target)
+            times = [client.plan_now(target)[0] for _ in range(per_task)]
+            values = [{kv.key: kv.value for kv in s.values} for _, s in client.statuses
+                      if s.name == interface.PLAN_STATUS][-per_task:]
+            solve = [float(v['solve_time_s']) for v in values]
+            in_node = [float(v['node_latency_s']) for v in values]
+            rows.append({'task': name, 'requests': per_task,
+                         'median_s': float(np.median(times)),
+                         'p95_s': float(np.percentile(times, 95)), 'max_s': float(max(times)),
+                         'solve_median_s': float(np.median(solve)),
+                         'node_median_s': float(np.median(in_node))})
+        return rows
+    return _session(['-p', f'num_points:={num_points}'], work)
+
+
+def large(size=500):
+    """Plan N = T = ``size`` once; return its latency and the longest gap in state statuses."""
+    def work(client):
+        start, target = tasks.task('QSW->HSW', size)
+        _switch_to(client, start, target)
+        began = time.perf_counter()
+        seconds, _ = client.plan_now(target)
+        # Statuses keep coming until a few after the plan went out.
+        client.wait(lambda: sum(s.name == interface.STATE_STATUS and t > began + seconds
+                                for t, s in client.statuses) >= 3)
+        states = [t for t, s in client.statuses
+                  if s.name == interface.STATE_STATUS and t >= began - 2.0]
+        return {'N': size, 'T': size, 'latency_s': seconds,
+                'longest_state_gap_s': float(np.max(np.diff(states)))}
+    return _session(['-p', f'num_points:={size}', '-p', f'num_steps:={size}'], work)
+
+
+def markdown(rows, big):
+    """Return the latency results as Markdown."""
+    lines = ['| start -> target | requests | publish -> plan received: median / p95 / max (ms) '
+             '| in the planner, target received -> plan sent: median (ms) '
+             '| of which the solve, median (ms) |', '|---|---|---|---|---|']
+    for r in rows:
+        lines.append(f"| {r['task']} | {r['requests']} | {1e3 * r['median_s']:.2f} / "
+                     f"{1e3 * r['p95_s']:.2f} / {1e3 * r['max_s']:.2f} "
+                     f"| {1e3 * r['node_median_s']:.2f} | {1e3 * r['solve_median_s']:.3f} |")
+    lines += ['', f"N = T = {big['N']}: publish -> plan received {1e3 * big['latency_s']:.0f} ms;"
+              f" the planner's 1 Hz state status came at most {big['longest_state_gap_s']:.2f} s "
+              'apart meanwhile (1 s plus the longest a callback held its executor).']
+    return '\n'.join(lines) + '\n'

@@ -4,18 +4,21 @@ import os
 import threading
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from helpers import Client, Collector, make_planner, status_values, WAIT
+from helpers import Client, Collector, make_planner, status_values, WAIT, wait_until
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from scope_ros import core
+from scope_ros.core import shapes
+from scope_ros.core.shapes import ShapeError
 from scope_ros.physical import PhysicalPlanner
 from scope_ros.ros import interface, messages, planner_node
 from scope_ros.ros.interface import LATCHED
 from scope_ros.ros.planner_node import PlannerNode
 from scope_ros.sim import tasks
+from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -266,3 +269,63 @@ def test_a_stale_current_shape_turns_the_state_to_warn_and_is_not_planned_from(r
     assert 's old, beyond max_shape_age 0.30 s' in status.message and planner.plan is None
     # Fresh again, it plans.
     assert client.send(planner, start, target).level == DiagnosticStatus.OK
+
+
+def publish_cloud_until_held(client, planner, points):
+    """Publish points as a PointCloud2 on current_shape_cloud until the planner holds them."""
+    publisher = client.node.create_publisher(PointCloud2, interface.CURRENT_SHAPE_CLOUD,
+                                             interface.RELIABLE)
+    cloud = messages.points_to_cloud(points, Header(frame_id='world'))
+
+    def held():
+        publisher.publish(cloud)
+        try:
+            now = planner.current_shape()
+        except ShapeError:                                  # a cloud before it, refused
+            return False
+        return now is not None and len(now) == len(points)
+    assert wait_until(held)
+
+
+def test_a_trackers_point_cloud_plans_as_the_same_points_as_a_path(ros, planner):
+    client = Client(ros)
+    start, target = tasks.task('I->S')
+    # Points a float32 cloud carries exactly.
+    start = np.column_stack([start, np.zeros(len(start))]).astype(np.float32).astype(float)
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    from_path = planner.plan.trajectory
+    publish_cloud_until_held(client, planner, start)
+    assert client.send(planner, None, target).level == DiagnosticStatus.OK
+    np.testing.assert_array_equal(planner.plan.trajectory, from_path)
+    # A tracker may list the cable from the other end: the planner keeps node 0 at the left.
+    publish_cloud_until_held(client, planner, start[::-1])
+    assert client.send(planner, None, target).level == DiagnosticStatus.OK
+    np.testing.assert_array_equal(planner.plan.trajectory, from_path)
+
+
+def test_a_cloud_without_float32_xyz_is_refused_and_a_dense_one_planned(ros, planner):
+    client = Client(ros)
+    start, target = tasks.task('U->QSW')
+    publisher = client.node.create_publisher(PointCloud2, interface.CURRENT_SHAPE_CLOUD,
+                                             interface.RELIABLE)
+    cloud = messages.points_to_cloud(np.column_stack([start, np.zeros(20)]),
+                                     Header(frame_id='world'))
+    cloud.fields = cloud.fields[:2]                          # no z
+    reason = "current shape cloud has no single float32 field 'z' (fields: x, y)"
+
+    def refused():
+        # Until the cloud has reached the planner the answer is 'no current_shape yet'.
+        publisher.publish(cloud)
+        status = client.send(planner, None, target)
+        assert status.level == DiagnosticStatus.ERROR, status.message
+        return reason in status.message
+    assert wait_until(refused)
+    assert planner.plan is None
+    dense = shapes.resample(np.column_stack([start, np.zeros(20)]), 50_000)
+    publish_cloud_until_held(client, planner, dense)
+    status = client.send(planner, None, target)
+    assert status.level == DiagnosticStatus.OK, status.message
+    # 50,000 float32 points: their arc length is summed in float32 steps, so the nodes found
+    # on them lie within micrometres of the start's own.
+    np.testing.assert_allclose(planner.plan.trajectory[0], shapes.resample(start, 20),
+                               rtol=0, atol=1e-5)

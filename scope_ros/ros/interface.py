@@ -11,6 +11,7 @@ PLANNER_NODE = 'scope_planner'
 MOCK_GRIPPER_NODE = 'mock_gripper'
 
 CURRENT_SHAPE = 'current_shape'
+CURRENT_SHAPE_CLOUD = 'current_shape_cloud'
 TARGET_SHAPE = 'target_shape'
 PLANNED_TRAJECTORY = 'planned_trajectory'
 GRIPPER_TRAJECTORY = 'gripper_trajectory'

@@ -30,6 +30,7 @@ from scope_ros.ros.interface import LATCHED, RELIABLE
 from scope_ros.ros.methods import METHODS, Methods, PLANAR_METHODS
 from scope_ros.ros.parameters import declare, Spec
 from scope_ros.ros.worker import Job, PlanWorker, Replan, replan_latency, Settings, Stream
+from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -98,7 +99,8 @@ class PlannerNode(Node):
         declare(self, PARAMETERS)
         self.solver = solver or Methods()
         self._lock = threading.Lock()
-        self._current = None                 # (Path message, receive time)
+        self._current = None                 # (Path or PointCloud2, receive time)
+        self._last_points = None             # the last current shape decoded, (M, 3)
         self.plan = None
         self.requests = 0
         self.plans = 0
@@ -124,6 +126,9 @@ class PlannerNode(Node):
         # node using sensor QoS); only the latest shape matters.
         self.create_subscription(Path, interface.CURRENT_SHAPE, self._on_current,
                                  qos_profile_sensor_data)
+        # A tracker's ordered points; kept as they come, decoded only when planned from.
+        self.create_subscription(PointCloud2, interface.CURRENT_SHAPE_CLOUD, self._on_current,
+                                 qos_profile_sensor_data)
         self.create_subscription(Path, interface.TARGET_SHAPE, self._on_target,
                                  interface.REQUESTS)
         self.create_timer(1.0, self._report_state)
@@ -148,7 +153,31 @@ class PlannerNode(Node):
         """Return the latest current shape's points (M, 3), or None before the first."""
         with self._lock:
             current = self._current
-        return None if current is None else messages.path_to_points(current[0])
+        return None if current is None else self._points_of(current[0], remember=False)
+
+    def _points_of(self, msg, remember=True):
+        """
+        Return a current shape's points (M, 3), from a Path or a tracker's PointCloud2.
+
+        A tracker's first point may be either end of the cable: a cloud is turned round when
+        its ends are nearer the last shape's other ends, so node 0 stays at the left gripper.
+        """
+        if isinstance(msg, Path):
+            messages.check_pose_frames(msg, 'current shape')
+            points = messages.path_to_points(msg)
+        else:
+            points = messages.cloud_to_points(msg)
+            last = self._last_points
+            if last is not None and len(points) > 1:
+                kept = (np.linalg.norm(points[0] - last[0])
+                        + np.linalg.norm(points[-1] - last[-1]))
+                turned = (np.linalg.norm(points[0] - last[-1])
+                          + np.linalg.norm(points[-1] - last[0]))
+                if turned < kept:
+                    points = points[::-1].copy()
+        if remember:
+            self._last_points = points
+        return points
 
     def destroy_node(self):
         """Stop the solver thread, then destroy the node."""
@@ -200,13 +229,12 @@ class PlannerNode(Node):
         if current is None:
             raise ShapeError('no current_shape received yet: nothing to plan from')
         dimension = self.param('dimension')
-        messages.check_pose_frames(current, 'current shape')
         messages.check_pose_frames(target_msg, 'target shape')
         method = self.param('method')
         if dimension == 3 and method in PLANAR_METHODS:
             raise ShapeError(f'method {method} is planar: set dimension to 2, or use scope')
         prepared = request.prepare(
-            messages.path_to_points(current), messages.path_to_points(target_msg),
+            self._points_of(current), messages.path_to_points(target_msg),
             self.param('num_points'), self.param('length_tolerance'),
             self.param('planar_tolerance'), current.header.frame_id,
             target_msg.header.frame_id, dimension)
@@ -296,7 +324,7 @@ class PlannerNode(Node):
             target = np.column_stack([target, np.full(len(target), prepared.plane_z)])
         try:
             replanned = request.prepare(
-                messages.path_to_points(current), target, len(prepared.target),
+                self._points_of(current), target, len(prepared.target),
                 active.settings.length_tolerance, active.settings.planar_tolerance,
                 current.header.frame_id, active.frame_id, prepared.target.shape[1])
         except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
@@ -396,7 +424,7 @@ class PlannerNode(Node):
             return
         age = self._shape_age(current)
         limit = self.param('max_shape_age')
-        values += [('current_shape_points', len(current[0].poses)),
+        values += [('current_shape_points', _point_count(current[0])),
                    ('current_shape_age_s', f'{age:.3f}')]
         if 0.0 < limit < age:
             self._publish_status(interface.STATE_STATUS, DiagnosticStatus.WARN,
@@ -411,6 +439,10 @@ class PlannerNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self.diagnostics_pub.publish(array)
+
+
+def _point_count(msg):
+    return len(msg.poses) if isinstance(msg, Path) else msg.width * msg.height
 
 
 def main(args=None):

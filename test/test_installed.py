@@ -9,6 +9,7 @@ import ast
 import os
 import signal
 import subprocess
+import time
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from ament_index_python.packages import PackageNotFoundError
@@ -114,3 +115,66 @@ def test_send_target_refuses_a_missing_file_before_touching_ros(prefix, tmp_path
         [os.path.join(prefix, 'lib', 'scope_ros', 'send_target'), '--file',
          str(tmp_path / 'nowhere.csv')], capture_output=True, text=True, timeout=WAIT)
     assert sent.returncode == 1 and 'No such file' in sent.stderr
+
+
+@pytest.mark.parametrize('arguments, says', [
+    (['-p', 'num_points:=2.5'], "parameter 'num_points' to '2.5' of type 'DOUBLE', expecting "
+                                "type 'INTEGER'"),
+    (['-p', 'step_duration:=1'], "parameter 'step_duration' to '1' of type 'INTEGER', "
+                                 "expecting type 'DOUBLE'"),
+    (['-p', 'num_points:=2'], 'Parameter num_points out of range. Min: 3, Max: 500'),
+    (['--params-file', '{missing}'], "Couldn't parse params file"),
+    (['--params-file', '{malformed}'], "Couldn't parse params file"),
+    (['--params-file', '{wrong_type}'], "parameter 'num_points' to 'twenty' of type 'STRING'"),
+], ids=['wrong type', 'int for a double', 'out of range', 'missing file', 'malformed file',
+        'wrong type in a file'])
+def test_a_planner_that_cannot_start_says_why_in_one_line(prefix, tmp_path, arguments, says):
+    files = {'missing': tmp_path / 'nowhere.yaml', 'malformed': tmp_path / 'bad.yaml',
+             'wrong_type': tmp_path / 'type.yaml'}
+    files['malformed'].write_text('scope_planner:\n  ros__parameters:\n    num_points: [1, 2\n')
+    files['wrong_type'].write_text('scope_planner:\n  ros__parameters:\n    num_points: twenty\n')
+    arguments = [a.format(**{k: str(v) for k, v in files.items()}) for a in arguments]
+    done = subprocess.run([os.path.join(prefix, 'lib', 'scope_ros', 'planner'), '--ros-args',
+                           *arguments], capture_output=True, text=True, timeout=WAIT)
+    ours = [line for line in done.stderr.splitlines() if 'cannot start' in line]
+    assert done.returncode == 1, done.stderr
+    assert 'Traceback' not in done.stderr and len(ours) == 1, done.stderr
+    assert ours[0].startswith('PlannerNode: cannot start: ') and says in ours[0]
+
+
+@pytest.mark.parametrize('presses', (1, 2))
+def test_ctrl_c_during_a_long_solve_exits_at_once_without_a_traceback(ros, prefix, presses):
+    planner = subprocess.Popen([os.path.join(prefix, 'lib', 'scope_ros', 'planner'),
+                                '--ros-args', '-p', 'method:=energy', '-p', 'num_points:=60'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        node = ros.node(f'ctrl_c_test_{presses}')
+        current = node.create_publisher(Path, interface.CURRENT_SHAPE, RELIABLE)
+        targets = node.create_publisher(Path, interface.TARGET_SHAPE, interface.REQUESTS)
+        diagnostics = Collector()
+        node.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, diagnostics,
+                                 interface.REQUESTS)
+        start, target = tasks.task('I->S', 60)     # the baseline at 60 nodes: many seconds
+
+        def state(predicate):
+            return any(s.name == interface.STATE_STATUS and predicate(s)
+                       for array in diagnostics.messages for s in array.status)
+        start_path = messages.shape_to_path(start, Header(frame_id='world'))
+        assert diagnostics.wait_for(lambda _: current.publish(start_path) or state(
+            lambda s: s.message == 'ready'))
+        targets.publish(messages.shape_to_path(target, Header(frame_id='world')))
+        assert diagnostics.wait_for(lambda _: state(lambda s: any(
+            kv.key == 'solving' and kv.value == 'True' for kv in s.values)))
+        began = time.monotonic()
+        for _ in range(presses):
+            planner.send_signal(signal.SIGINT)
+        planner.wait(timeout=WAIT)
+        took = time.monotonic() - began
+    finally:
+        if planner.poll() is None:
+            planner.kill()
+        _, errors = planner.communicate(timeout=WAIT)
+    print(f'Ctrl-C x{presses} during a solve: exit {planner.returncode} after {took:.2f} s')
+    assert planner.returncode == 0 and 'Traceback' not in errors, errors
+    # It waits at most a second for the solve, not for it to end (many seconds).
+    assert took < 5.0

@@ -38,6 +38,9 @@ from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = interface.PLANNER_NODE
 
+SHUTDOWN_WAIT = 1.0
+"""Seconds the node waits for a solve in progress when it is shut down."""
+
 PARAMETERS = (
     Spec('num_points', 20, 'N: nodes per shape; inputs of another size are resampled to it',
          3, 500),
@@ -181,7 +184,7 @@ class PlannerNode(Node):
 
     def destroy_node(self):
         """Stop the solver thread, then destroy the node."""
-        self.worker.close(timeout=30.0)
+        self.worker.close(timeout=SHUTDOWN_WAIT)
         return super().destroy_node()
 
     # --- inputs (executor thread) -------------------------------------------------------------

@@ -1,39 +1,77 @@
-"""Running one node as an executable: one BLAS thread, init, spin until shut down, clean up."""
+"""
+Running one node as an executable: one BLAS thread, init, spin until shut down, clean up.
 
+Start-up and shutdown are part of the interface: a node that cannot start (a params file that
+does not parse or is not there, a parameter of the wrong type or out of its range) exits with 1
+and one line saying why, and Ctrl-C exits 0 at once, also during a long solve (the solver
+thread is given a moment to finish, then left: the process ends without tearing down what it
+holds), and a second Ctrl-C exits without a traceback.
+"""
+
+import os
+import re
+import signal
 import sys
+import threading
 
 import rclpy
-from rclpy.exceptions import InvalidParameterValueException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from scope_ros.ros.blas import limit_blas_threads
 
 SWITCH_INTERVAL = 2e-4
 """Seconds a thread runs before another may take the interpreter (Python's default: 5e-3)."""
 
+START_ERRORS = (InvalidParameterTypeException, InvalidParameterValueException, ValueError)
+"""What a node raises when its parameters cannot be used."""
+
+
+def _one_line(error):
+    """Return an error as one line, without rcl's source locations."""
+    text = ' '.join(str(error).split())
+    return re.sub(r',? at /\S+:\d+', '', text).replace('failed to initialize rcl: ', '')
+
+
+def _exit_now(code):
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
 
 def run(node_class, args=None):
     """
     Create ``node_class()``, spin it until Ctrl-C or shutdown; return the exit code.
 
-    A node refused at start-up (e.g. an invalid value in a params file) exits with 1 and the
-    reason on stderr instead of a traceback.
+    Returns 1, with the reason on one line of stderr, when the node cannot start.
     """
     limit_blas_threads()
     # The executor hands a request to the solver thread and the plan back: with Python's
     # default 5 ms switch interval each hand-over can wait that long for the interpreter.
     sys.setswitchinterval(SWITCH_INTERVAL)
-    rclpy.init(args=args)
-    node = None
+    name = node_class.__name__
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as error:       # rcl's RCLError: a params file it cannot read
+        print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
+        return 1
+    node, interrupted = None, False
     try:
         node = node_class()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (InvalidParameterValueException, ValueError) as error:
-        print(f'{node_class.__name__}: {error}', file=sys.stderr)
+        interrupted = True
+    except START_ERRORS as error:
+        print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
         return 1
     finally:
+        if interrupted:
+            # A second Ctrl-C while shutting down ends the process there, quietly.
+            signal.signal(signal.SIGINT, lambda *_: _exit_now(0))
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if any(t.is_alive() for t in threading.enumerate() if t is not threading.main_thread()):
+        # A solve still running: leave it, rather than wait for it or let the interpreter
+        # tear down under it.
+        _exit_now(0)
     return 0

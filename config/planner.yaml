@@ -14,5 +14,7 @@ scope_planner:
     solver_time_limit: 0.0  # s per plan; 0 = no limit
     planar_tolerance: 0.001 # m: largest distance of any point from the cable's plane
     dimension: 2            # 2: in the cable's plane; 3: in space
+    cable_length: 0.0       # m: L; 0 = the first current shape's, then kept
+    max_compression: 0.25   # a plan with a shape shorter than (1 - this) L is refused
     max_shape_age: 1.0      # s: a target whose current shape is older is refused; 0 = off
     replan_rate: 0.0        # Hz: closed-loop replanning while a plan streams; 0 = off

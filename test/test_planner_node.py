@@ -20,6 +20,7 @@ from scope_ros.ros.planner_node import PlannerNode
 from scope_ros.sim import tasks
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 import yaml
@@ -329,3 +330,37 @@ def test_a_cloud_without_float32_xyz_is_refused_and_a_dense_one_planned(ros, pla
     # on them lie within micrometres of the start's own.
     np.testing.assert_allclose(planner.plan.trajectory[0], shapes.resample(start, 20),
                                rtol=0, atol=1e-5)
+
+
+def test_the_cable_keeps_the_length_of_its_first_shape_until_renewed(ros, planner):
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    length = float(status_values(client.statuses()[-1])['cable_length_m'])
+    # Observed compressed by 2 %, the cable is still as long: the target is still planned.
+    squeezed = start[0] + 0.98 * (start - start[0])
+    status = client.send(planner, squeezed, target)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert float(status_values(status)['cable_length_m']) == pytest.approx(length, abs=1e-12)
+    reset = client.node.create_client(Trigger, f'/{planner_node.NODE_NAME}/reset_cable_length')
+    assert reset.wait_for_service(timeout_sec=WAIT)
+    future = reset.call_async(Trigger.Request())
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(WAIT) and future.result().success
+    # Renewed from the squeezed shape, the target is now 2 % too long for the cable.
+    status = client.send(planner, None, target)
+    assert status.level == DiagnosticStatus.ERROR and 'beyond length_tolerance' in status.message
+
+
+def test_a_plan_that_collapses_the_cable_is_refused(ros):
+    planner = make_planner(ros, num_steps=21)
+    client = Client(ros)
+    line = np.column_stack([np.linspace(0.0, 0.69, 20), np.zeros(20)])
+    # The target is the line reversed: SCOPE's interpolation squeezes it to a point at step 10.
+    status = client.send(planner, line, line[::-1])
+    assert status.level == DiagnosticStatus.ERROR
+    assert status.message.startswith('rejected: the plan compresses the cable to 0.0000 m at '
+                                     'step 10 (0 % of its 0.6900 m), beyond max_compression')
+    assert 'scope_inextensible' in status.message
+    assert planner.plan is None and client.trajectories.messages == []

@@ -180,7 +180,9 @@ def storm_messages():
 
 
 def test_a_storm_of_malformed_and_valid_targets(ros):
-    planner = make_planner(ros)
+    # Targets turned anywhere: SCOPE's interpolation may squeeze the cable to half its length
+    # on the way, which max_compression refuses (its own test): here every turn is planned.
+    planner = make_planner(ros, max_compression=1.0)
     client = Client(ros)
     start = tasks.benchmark_shape('QSW', 20, 'start')
     client.set_current(planner, start)

@@ -35,7 +35,7 @@ class PlanRequest:
 
 
 def prepare(start_points, target_points, num_points, length_tolerance, planar_tolerance=1e-3,
-            start_frame='', target_frame='', dimension=2):
+            start_frame='', target_frame='', dimension=2, cable_length=None):
     """
     Validate and resample a planning request.
 
@@ -58,6 +58,9 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
         The target's frame; '' takes the current shape's.
     dimension : int
         2: plan in the cable's plane (x, y; points off it are refused); 3: plan in space.
+    cable_length : float, optional
+        L (m), the cable's length as known; the resampled current shape's length by default
+        (a shape observed compressed would shrink the cable).
 
     Returns
     -------
@@ -80,7 +83,7 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
         start, target = (np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
                          for p in (start, target))
         start, target = _to_nodes(start, num_points), _to_nodes(target, num_points)
-        return _checked_length(start, target, length_tolerance, 0.0)
+        return _checked_length(start, target, length_tolerance, 0.0, cable_length)
     plane_z = 0.0
     if start.shape[1] == 3:
         plane_z = float(start[0, 2])
@@ -94,11 +97,11 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
                     f'{planar_tolerance:.4f} m; planning is 2D)')
     start = _to_nodes(start[:, :2], num_points)
     target = _to_nodes(target[:, :2], num_points)
-    return _checked_length(start, target, length_tolerance, plane_z)
+    return _checked_length(start, target, length_tolerance, plane_z, cable_length)
 
 
-def _checked_length(start, target, length_tolerance, plane_z):
-    cable_length = float(shapes.length(start))
+def _checked_length(start, target, length_tolerance, plane_z, cable_length=None):
+    cable_length = float(shapes.length(start) if cable_length is None else cable_length)
     target_length = float(shapes.length(target))
     difference = target_length - cable_length
     if abs(difference) > length_tolerance:

@@ -36,6 +36,9 @@ def path_topic(side):
 CANCEL = '~/cancel'
 """The planner's service (std_srvs/Trigger) that stops the waypoint stream."""
 
+RESET_CABLE_LENGTH = '~/reset_cable_length'
+"""The planner's service (std_srvs/Trigger) after which the next current shape sets L."""
+
 
 PLAN_STATUS = f'{PLANNER_NODE}: plan'
 """Name of the one diagnostic status each target gets."""

@@ -20,10 +20,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from scope_ros.core import guides, request
+from scope_ros.core import guides, request, shapes
 from scope_ros.core.shapes import ShapeError
 from scope_ros.ros import interface, messages, runner
 from scope_ros.ros.interface import LATCHED, RELIABLE
@@ -69,6 +70,11 @@ PARAMETERS = (
          "cable's plane (the current shape's z)", 0.0, 10.0),
     Spec('dimension', 2, "2: plan in the cable's plane (input z must be constant); 3: plan in "
          'space (Path z used; gripper orientation from the end tangents)', 2, 3),
+    Spec('cable_length', 0.0, "the cable's length L (m) that plans keep and targets are "
+         "checked against; 0 = the first current shape's, then kept (a new value or the "
+         '~/reset_cable_length service renews it)', 0.0, 1000.0),
+    Spec('max_compression', 0.25, 'a plan in which a shape is shorter than (1 - this) x L is '
+         'refused (SCOPE compresses; scope_inextensible does not)', 0.0, 1.0),
     Spec('max_shape_age', 1.0, 'a target whose current_shape is older than this (s) is refused, '
          'and the state status warns; 0 = no limit', 0.0, 3600.0),
     Spec('replan_rate', 0.0, 'closed loop: while a plan streams, replan from the latest '
@@ -104,6 +110,7 @@ class PlannerNode(Node):
         self._lock = threading.Lock()
         self._current = None                 # (Path or PointCloud2, receive time)
         self._last_points = None             # the last current shape decoded, (M, 3)
+        self._kept_length = None             # L from the first current shape
         self.plan = None
         self.requests = 0
         self.plans = 0
@@ -140,6 +147,8 @@ class PlannerNode(Node):
         # In the plan group: a cancel and a waypoint never interleave.
         self.create_service(Trigger, interface.CANCEL, self._on_cancel,
                             callback_group=self._plan_group)
+        self.create_service(Trigger, interface.RESET_CABLE_LENGTH, self._on_reset_length)
+        self.add_on_set_parameters_callback(self._on_new_length)
         self.worker = PlanWorker(self.solver.solve, self._solved_signal.trigger)
         self.get_logger().info('SCOPE planner ready: waiting for current_shape and target_shape')
 
@@ -218,6 +227,31 @@ class PlannerNode(Node):
         """Return the age (s) of a (message, receive time) current shape."""
         return (self.get_clock().now() - current[1]).nanoseconds * 1e-9
 
+    def _cable_length(self, points):
+        """Return L: the parameter's, or the first current shape's, kept until renewed."""
+        given = self.param('cable_length')
+        if given > 0.0:
+            return given
+        with self._lock:
+            if self._kept_length is None:
+                self._kept_length = request.prepare(points, points, self.param('num_points'),
+                                                    1.0).cable_length
+            return self._kept_length
+
+    def _on_new_length(self, parameters):
+        if any(p.name == 'cable_length' for p in parameters):
+            with self._lock:
+                self._kept_length = None        # a new value renews the kept one
+        return SetParametersResult(successful=True)
+
+    def _on_reset_length(self, request_, response):
+        with self._lock:
+            self._kept_length = None
+        response.success = True
+        response.message = 'cable length renewed: the next current shape sets it'
+        self.get_logger().info(response.message)
+        return response
+
     def _check_fresh(self, current):
         limit = self.param('max_shape_age')
         if current is not None and limit > 0.0:
@@ -236,11 +270,12 @@ class PlannerNode(Node):
         method = self.param('method')
         if dimension == 3 and method in PLANAR_METHODS:
             raise ShapeError(f'method {method} is planar: set dimension to 2, or use scope')
+        points = self._points_of(current)
         prepared = request.prepare(
-            self._points_of(current), messages.path_to_points(target_msg),
+            points, messages.path_to_points(target_msg),
             self.param('num_points'), self.param('length_tolerance'),
             self.param('planar_tolerance'), current.header.frame_id,
-            target_msg.header.frame_id, dimension)
+            target_msg.header.frame_id, dimension, self._cable_length(points))
         settings = Settings.from_values({spec.name: self.param(spec.name)
                                          for spec in PARAMETERS})
         return Job(request_id, prepared, settings,
@@ -264,6 +299,11 @@ class PlannerNode(Node):
         if not result.success:
             self._report(job.request_id, DiagnosticStatus.ERROR,
                          f'solver failed: {result.status.value}: {result.reason}', values)
+            return
+        compression = self._compression(result, job)
+        if compression:
+            self._report(job.request_id, DiagnosticStatus.ERROR, f'rejected: {compression}',
+                         values)
             return
         self._stop_stream()
         with self._lock:
@@ -294,6 +334,19 @@ class PlannerNode(Node):
             ('cable_length_m', f'{result.cable_length:.6f}'),
             ('num_points', result.trajectory.shape[1]),
             ('num_steps', result.trajectory.shape[0])])
+
+    def _compression(self, result, job):
+        """Return why a plan compresses the cable too much to be sent, or None."""
+        lengths = shapes.length(result.trajectory)
+        step = int(np.argmin(lengths))
+        least = (1.0 - job.settings.max_compression) * result.cable_length
+        if lengths[step] >= least:
+            return None
+        return (f'the plan compresses the cable to {lengths[step]:.4f} m at step {step} '
+                f'({100 * lengths[step] / result.cable_length:.0f} % of its '
+                f'{result.cable_length:.4f} m), beyond max_compression '
+                f'{job.settings.max_compression:.2f}: SCOPE only forbids stretching; method '
+                'scope_inextensible keeps every segment at its length')
 
     def _on_replanned(self, job, result):
         stream = self._stream

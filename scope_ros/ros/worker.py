@@ -43,6 +43,7 @@ class Settings:
     planar_tolerance: float
     rod_subdivisions: int
     reach_tolerance: float
+    max_compression: float
 
     @classmethod
     def from_values(cls, values):

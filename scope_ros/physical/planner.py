@@ -10,9 +10,9 @@ moving the poses (smooth motion); at the last step the poses are chosen to bring
 equilibrium as close as possible to the target, which is generally not a resting shape
 (docs/method.md, section 12).
 
-Each step is a Levenberg-Marquardt search over the six pose coordinates: an equilibrium is a few
-banded Newton steps, and its sensitivity to the poses six banded solves
-(:class:`scope_ros.rod.clamped.ClampedRod`).
+Each step is one Gauss-Newton update of the six pose coordinates, the last a Levenberg-Marquardt
+search: an equilibrium is a few banded Newton steps, and its sensitivity to the poses six
+banded solves (:class:`scope_ros.rod.clamped.ClampedRod`).
 """
 
 import dataclasses
@@ -36,8 +36,9 @@ YAW_LENGTH = 0.25
 """Metres per radian when a yaw change is weighed against a position change (of L)."""
 
 MAX_LM = (0, 24)
-"""Levenberg-Marquardt iterations per step at the most (along the way, at the last step): the
-steps along the way start from a first-order guess and need little more."""
+"""Levenberg-Marquardt iterations per step at the most (along the way, at the last step): a
+step along the way is its one Gauss-Newton update, which follows the reference closely enough
+(a second iteration moved the shapes by about 1 mm, at twice the time)."""
 
 CONTINUATION = 4
 """Increments a pose move is made in when the rod's answer is far from its linear response."""
@@ -209,7 +210,7 @@ class PhysicalPlanner:
             move = (equilibrium.poses - previous_poses) * scale
             return float(residual @ residual + weight * (move @ move)), residual, move
 
-        def solve_for(equilibrium, sensitivity, residual, move, damping):
+        def solve_for(sensitivity, residual, move, damping):
             jacobian = sensitivity[::s].reshape(-1, 6)                  # d nodes / d poses
             normal = jacobian.T @ jacobian + weight * np.diag(scale ** 2)
             gradient = jacobian.T @ residual + weight * scale * move
@@ -223,19 +224,26 @@ class PhysicalPlanner:
 
         if guess is None:
             _, residual, move = cost(previous)
-            step = solve_for(previous, sensitivity, residual, move, 0.0)
+            step = solve_for(sensitivity, residual, move, 0.0)
         else:
             step = np.asarray(guess, dtype=float) - previous_poses
             # The same yaws, the short way round from the last step's.
             step[[2, 5]] = np.angle(np.exp(1j * step[[2, 5]]))
-        current = _move(rod, previous, sensitivity, step)
+        for _ in range(4):
+            try:
+                current = _move(rod, previous, sensitivity, step)
+                break
+            except EquilibriumError:
+                step = step / 2.0             # too far for the rod to follow at once
+        else:
+            current = _move(rod, previous, sensitivity, step)
         sensitivity = rod.sensitivity(current)
         value, residual, move = cost(current)
         damping = 1e-3
         for _ in range(iterations):
             improved = False
             while damping < 1e8:
-                step = solve_for(current, sensitivity, residual, move, damping)
+                step = solve_for(sensitivity, residual, move, damping)
                 try:
                     trial = _move(rod, current, sensitivity, step)
                 except EquilibriumError:

@@ -98,9 +98,9 @@ class ClampedRod:
             raise ValueError(f'cable_length must be positive, got {cable_length}')
         self.num_points, self.subdivisions = int(num_points), s
         self.size = (self.num_points - 1) * s + 1                        # M
-        if self.size - 2 * (s + 1) < 1:
-            raise ValueError(f'a rod of {num_points} nodes at {s} links per segment has no '
-                             'free node between its clamps: at least 5 nodes are needed')
+        if self.size - 2 * (s + 1) < 2:
+            raise ValueError(f'a rod of {num_points} nodes at {s} links per segment has fewer '
+                             'than two free nodes between its clamps: more nodes are needed')
         self.cable_length = float(cable_length)
         self.rest = self.cable_length / (self.size - 1)                 # l_r
         self.stretch_stiffness = float(stretch_stiffness)
@@ -188,7 +188,7 @@ class ClampedRod:
         count = np.full(len(e), 2.0)
         count[[0, -1]] = 1.0                         # end segments bend at one node only
         padded = np.concatenate([[0.0], kb_theta, [0.0]])
-        turn = padded[:-1] - padded[1:]              # theta of the node after minus before
+        turn = padded[:-1] - padded[1:]              # theta at the segment's start node minus end
         fourth = square * square
         hxx, hxy = 2.0 * ex * ey / fourth, (ey * ey - ex * ex) / fourth
         stretch = k_s * (1.0 - ratio)
@@ -255,10 +255,12 @@ class ClampedRod:
                 # Near the minimum the energy's rounding hides the decrease: a full Newton
                 # step that keeps it within rounding is taken.
                 if (trial_energy <= energy + 1e-4 * alpha * slope
-                        or (alpha == 1.0 and trial_energy <= energy * (1.0 + 1e-12))
-                        or alpha < 1e-10):
+                        or (alpha == 1.0 and trial_energy <= energy * (1.0 + 1e-12))):
                     break
                 alpha *= 0.5
+                if alpha < 1e-10:
+                    raise EquilibriumError('the line search found no step that lowers the '
+                                           f'energy (a free node feels {force:.2e} N)')
             x = trial
             energy, gradient, blocks = self._terms(trial)
         raise EquilibriumError(
@@ -280,7 +282,7 @@ class ClampedRod:
                                        'collapsed to a point')
             # Off equilibrium (a compressed or buckling rod) the Hessian can be indefinite: a
             # Levenberg shift turns the step towards steepest descent.
-            shift = max(4.0 * shift, 1e-8 * float(np.abs(diagonal).max()))
+            shift = max(4.0 * shift, 1e-8 * float(np.abs(diagonal).max()), 1e-12)
 
     def _band(self, hessian):
         """Return the free nodes' Hessian in LAPACK's upper band storage (BAND + 1, 2 F)."""

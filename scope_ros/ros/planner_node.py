@@ -228,14 +228,16 @@ class PlannerNode(Node):
         return (self.get_clock().now() - current[1]).nanoseconds * 1e-9
 
     def _cable_length(self, points):
-        """Return L: the parameter's, or the first current shape's, kept until renewed."""
+        """Return L: the parameter's, or the first planned-from shape's, kept until renewed."""
         given = self.param('cable_length')
         if given > 0.0:
             return given
         with self._lock:
             if self._kept_length is None:
-                self._kept_length = request.prepare(points, points, self.param('num_points'),
-                                                    1.0).cable_length
+                self._kept_length = request.prepare(
+                    points, points, self.param('num_points'), 1.0,
+                    self.param('planar_tolerance'), dimension=self.param('dimension')
+                ).cable_length
             return self._kept_length
 
     def _on_new_length(self, parameters):
@@ -285,12 +287,17 @@ class PlannerNode(Node):
 
     def _on_solved(self):
         for outcome in self.worker.take():
-            if outcome.superseded:
-                self._report_superseded(outcome.job)
-            elif outcome.job.is_replan:
-                self._on_replanned(outcome.job, outcome.result)
-            else:
-                self._on_planned(outcome.job, outcome.result)
+            try:
+                if outcome.superseded:
+                    self._report_superseded(outcome.job)
+                elif outcome.job.is_replan:
+                    self._on_replanned(outcome.job, outcome.result)
+                else:
+                    self._on_planned(outcome.job, outcome.result)
+            except Exception as error:  # noqa: B902 - a bad plan must not stop the planner
+                self._stop_stream()
+                self._report(outcome.job.request_id, DiagnosticStatus.ERROR,
+                             f'not published: {type(error).__name__}: {error}')
 
     def _on_planned(self, job, result):
         values = [('solve_time_s', f'{result.solve_time:.6f}'),
@@ -322,7 +329,7 @@ class PlannerNode(Node):
                 self._stream_timers.append(self.create_timer(
                     1.0 / rate, self._replan, callback_group=self._plan_group))
         level, message = DiagnosticStatus.OK, 'planned'
-        if result.final_error > job.settings.reach_tolerance:
+        if not result.final_error <= job.settings.reach_tolerance:      # NaN: unknown
             level, message = DiagnosticStatus.WARN, (
                 'planned: the target is not a resting shape of the cable; the closest '
                 f'reachable one is {1e3 * result.final_error:.1f} mm away')
@@ -356,6 +363,11 @@ class PlannerNode(Node):
             self.get_logger().warning(f'replan failed, the stream goes on: {result.reason}',
                                       throttle_duration_sec=1.0)
             return
+        compression = self._compression(result, job)
+        if compression:
+            self.get_logger().warning(f'replan refused, the stream goes on: {compression}',
+                                      throttle_duration_sec=1.0)
+            return
         if not stream.replace(result, job.replan):
             return                          # solved too late to use
         with self._lock:
@@ -379,10 +391,12 @@ class PlannerNode(Node):
         if target.shape[1] == 2:
             target = np.column_stack([target, np.full(len(target), prepared.plane_z)])
         try:
+            self._check_fresh(self._current)        # no replans from a shape gone stale
             replanned = request.prepare(
                 self._points_of(current), target, len(prepared.target),
                 active.settings.length_tolerance, active.settings.planar_tolerance,
-                current.header.frame_id, active.frame_id, prepared.target.shape[1])
+                current.header.frame_id, active.frame_id, prepared.target.shape[1],
+                cable_length=prepared.cable_length)
         except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
             self.get_logger().warning(f'no replan: {error}', throttle_duration_sec=1.0)
             return

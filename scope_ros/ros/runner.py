@@ -56,13 +56,14 @@ def run(node_class, args=None):
         return 1
     node, interrupted = None, False
     try:
-        node = node_class()
+        try:
+            node = node_class()
+        except START_ERRORS as error:
+            print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
+            return 1
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
-    except START_ERRORS as error:
-        print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
-        return 1
     finally:
         if interrupted:
             # A second Ctrl-C while shutting down ends the process there, quietly.

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
 from scope_ros.core import shapes
-from scope_ros.ros import cdr, messages
+from scope_ros.ros import messages
 from scope_ros.sim import tasks
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -37,16 +37,6 @@ def test_the_plan_written_as_bytes_is_the_message_built_as_objects(space, build,
     assert decoded[1] == expected[1]
     # Quaternions from numpy's and math's sin and cos: a rounding apart at most.
     np.testing.assert_allclose(decoded[0], expected[0], rtol=0, atol=4e-16)
-
-
-def test_a_restamped_message_has_the_new_stamp_and_nothing_else_changed():
-    trajectory = shapes.linear_interpolation(*tasks.task('U->QSW', 6), 4)
-    data = messages.trajectory_bytes(trajectory, 'world', STAMP, 0.5)
-    moved = deserialize_message(cdr.restamp(data, 42 * 10 ** 9 + 7), MultiDOFJointTrajectory)
-    original = deserialize_message(data, MultiDOFJointTrajectory)
-    assert (moved.header.stamp.sec, moved.header.stamp.nanosec) == (42, 7)
-    moved.header.stamp = original.header.stamp
-    assert moved == original
 
 
 def test_a_large_plans_markers_are_a_bounded_picture():

@@ -63,15 +63,6 @@ DECREASE_TOLERANCE = (1e-2, 1e-5)
 at the last step)."""
 
 
-@dataclasses.dataclass
-class PhysicalPlan:
-    """The rod's equilibria along a plan and the poses that hold them."""
-
-    equilibria: list
-    poses: np.ndarray
-    """(T, 6): left x, y, yaw, right x, y, yaw at every step."""
-
-
 class PhysicalPlanner:
     """
     Plans with ``method: scope_physical``; keeps SCOPE's problems and one rod per size.
@@ -142,18 +133,18 @@ class PhysicalPlanner:
         rod = self.rod(len(start), cable_length)
         deadline = None if not time_limit else began + time_limit
         try:
-            result = self._follow(rod, start, shapes_wanted, target, smoothness,
-                                  None if seed is None else seed[1], deadline)
+            equilibria = self._follow(rod, start, shapes_wanted, target, smoothness,
+                                      None if seed is None else seed[1], deadline)
         except EquilibriumError as error:
             return failure(Status.NOT_CONVERGED, str(error), cable_length, segment_length,
                            time.perf_counter() - began, 'scope_physical')
-        if result is None:
+        if equilibria is None:
             return failure(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit',
                            cable_length, segment_length, time.perf_counter() - began,
                            'scope_physical')
-        trajectory = np.array([rod.coarse(e.nodes) for e in result.equilibria])
+        trajectory = np.array([rod.coarse(e.nodes) for e in equilibria])
         final_error = shapes.shape_error(trajectory[-1], target)[0]
-        worst = max(e.force for e in result.equilibria)
+        worst = max(e.force for e in equilibria)
         return PlanResult(
             trajectory=trajectory, status=Status.CONVERGED,
             reason=(f'every step an equilibrium of the rod (largest force on a free node '
@@ -163,7 +154,7 @@ class PhysicalPlanner:
             final_error=final_error)
 
     def _follow(self, rod, start, reference, target, smoothness, seed, deadline):
-        """Choose each step's poses; return a :class:`PhysicalPlan`, or None past the deadline."""
+        """Choose each step's poses; return the T equilibria, or None past the deadline."""
         T, N = reference.shape[:2]
         weight = smoothness * N
         scale = np.array([1.0, 1.0, YAW_LENGTH * rod.cable_length] * 2)
@@ -183,7 +174,7 @@ class PhysicalPlanner:
                 0.0 if last or seed is not None else weight, scale, guess, iterations,
                 DECREASE_TOLERANCE[last])
             equilibria.append(current)
-        return PhysicalPlan(equilibria, np.array([e.poses for e in equilibria]))
+        return equilibria
 
     @staticmethod
     def _step(rod, previous, sensitivity, wanted, weight, scale, guess, iterations, tolerance):

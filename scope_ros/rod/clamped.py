@@ -60,6 +60,10 @@ class Equilibrium:
         Newton steps taken.
     energy : float
         The rod's energy there (J).
+    hessian : tuple
+        The Hessian's node-block components there (for the sensitivity).
+    factor : numpy.ndarray
+        The banded Cholesky factor of the free nodes' Hessian there.
 
     """
 
@@ -68,7 +72,7 @@ class Equilibrium:
     force: float
     iterations: int
     energy: float
-    blocks: np.ndarray = dataclasses.field(default=None, repr=False)
+    hessian: tuple = dataclasses.field(default=None, repr=False)
     factor: np.ndarray = dataclasses.field(default=None, repr=False)
 
 
@@ -155,7 +159,7 @@ class ClampedRod:
         return 0.5 * (self.k_s * float(excess @ excess) + self.k_b * float(theta @ theta))
 
     def _terms(self, nodes, hessian=True):
-        """Return the energy, the gradient on the nodes (M, 2) and the Hessian's node blocks."""
+        """Return the energy, the gradient on the nodes (M, 2) and the Hessian's components."""
         e = nodes[1:] - nodes[:-1]                                      # (M-1, 2)
         ex, ey = e[:, 0], e[:, 1]
         square = ex * ex + ey * ey
@@ -235,14 +239,14 @@ class ClampedRod:
         poses = np.asarray(poses, dtype=float)
         x = self.clamp(nodes, poses)
         free = self.free
-        energy, gradient, blocks = self._terms(x)
+        energy, gradient, hessian = self._terms(x)
         for iteration in range(max_iterations + 1):
             g = gradient[free].ravel()
             force = float(np.abs(g).max())
-            factor, shift = self._factorise(blocks)
+            factor, shift = self._factorise(hessian)
             if force <= self.tolerance and shift == 0.0:
                 # The factor at the equilibrium serves its sensitivity too.
-                return Equilibrium(x, poses, force, iteration, energy, blocks, factor)
+                return Equilibrium(x, poses, force, iteration, energy, hessian, factor)
             if iteration == max_iterations:
                 break
             step = _solve(factor, -g)
@@ -262,14 +266,14 @@ class ClampedRod:
                     raise EquilibriumError('the line search found no step that lowers the '
                                            f'energy (a free node feels {force:.2e} N)')
             x = trial
-            energy, gradient, blocks = self._terms(trial)
+            energy, gradient, hessian = self._terms(trial)
         raise EquilibriumError(
             f'no equilibrium after {max_iterations} Newton steps: a free node still feels '
             f'{force:.2e} N')
 
-    def _factorise(self, blocks):
+    def _factorise(self, hessian):
         """Return the banded Cholesky factor of the free nodes' Hessian (shifted if needed)."""
-        band = self._band(blocks)
+        band = self._band(hessian)
         shift = 0.0
         diagonal = band[BAND].copy()
         while True:
@@ -307,7 +311,7 @@ class ClampedRod:
         clamped nodes' motion for each pose coordinate (a translation, or a turn about the
         gripper). One banded solve with six right-hand sides, on the factor of the last step.
         """
-        poses, blocks = equilibrium.poses, _node_blocks(equilibrium.blocks)
+        poses, blocks = equilibrium.poses, _node_blocks(equilibrium.hessian)
         s, l_r, M = self.subdivisions, self.rest, self.size
         moved = np.zeros((M, 2, 6))
         k = np.arange(s + 1)

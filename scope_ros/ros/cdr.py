@@ -18,9 +18,6 @@ import numpy as np
 ENCAPSULATION = b'\x00\x01\x00\x00'
 """CDR, little endian, no options."""
 
-STAMP_OFFSET = 4
-"""Where a message that starts with a std_msgs/Header has its stamp (sec, nanosec)."""
-
 
 class Writer:
     """Appends CDR fields to a byte buffer, keeping each aligned."""
@@ -68,13 +65,6 @@ class Writer:
     def serialized(self):
         """Return the serialized message."""
         return b''.join(self._parts)
-
-
-def restamp(data, stamp_ns):
-    """Return the bytes of a Header-first message with its header stamp set to ``stamp_ns``."""
-    stamp = (int(stamp_ns // 1_000_000_000).to_bytes(4, 'little', signed=True)
-             + int(stamp_ns % 1_000_000_000).to_bytes(4, 'little'))
-    return data[:STAMP_OFFSET] + stamp + data[STAMP_OFFSET + 8:]
 
 
 def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations, times_ns):

@@ -178,3 +178,29 @@ def test_ctrl_c_during_a_long_solve_exits_at_once_without_a_traceback(ros, prefi
     assert planner.returncode == 0 and 'Traceback' not in errors, errors
     # It waits at most a second for the solve, not for it to end (many seconds).
     assert took < 5.0
+
+
+def test_misspelt_parameter_names_are_named_in_a_warning(prefix):
+    planner = subprocess.Popen([os.path.join(prefix, 'lib', 'scope_ros', 'planner'),
+                                '--ros-args', '-p', 'num_point:=30', '-p', 'methd:=energy',
+                                '-p', 'num_steps:=7'],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    try:
+        # The warning comes before the ready line: read up to it (or to the end, if it died).
+        for line in planner.stdout:
+            lines.append(line)
+            if 'SCOPE planner ready' in line:
+                break
+        planner.send_signal(signal.SIGINT)
+        rest, _ = planner.communicate(timeout=WAIT)
+    finally:
+        if planner.poll() is None:
+            planner.kill()
+    output = ''.join(lines) + rest
+    assert planner.returncode == 0, output
+    warnings = [line for line in lines if 'unknown parameters ignored' in line]
+    assert len(warnings) == 1, output
+    assert 'methd (did you mean method?)' in warnings[0]
+    assert 'num_point (did you mean num_points?)' in warnings[0]
+    assert 'num_steps' not in warnings[0]

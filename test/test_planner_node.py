@@ -3,6 +3,7 @@
 import os
 import threading
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from helpers import Client, Collector, make_planner, status_values, WAIT, wait_until
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
 from scope_ros import core
 from scope_ros.core import shapes
 from scope_ros.core.shapes import ShapeError
@@ -364,3 +366,22 @@ def test_a_plan_that_collapses_the_cable_is_refused(ros):
                                      'step 10 (0 % of its 0.6900 m), beyond max_compression')
     assert 'scope_inextensible' in status.message
     assert planner.plan is None and client.trajectories.messages == []
+
+
+def test_with_sim_time_and_no_clock_a_target_is_refused_and_the_state_still_comes(ros):
+    planner = make_planner(ros, use_sim_time=True)
+    client = Client(ros)
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses(interface.STATE_STATUS)))
+    state = client.statuses(interface.STATE_STATUS)[-1]
+    assert (state.level, state.message) == (DiagnosticStatus.WARN,
+                                            'waiting for /clock (use_sim_time is true)')
+    start, target = tasks.task('QSW->HSW')
+    client.current_pub.publish(client.path(start))
+    status = client.send(planner, None, target)
+    assert status.level == DiagnosticStatus.ERROR and planner.plan is None
+    assert status.message.startswith('rejected: use_sim_time is true and no /clock message')
+    # Once /clock ticks, it plans.
+    clock_pub = client.node.create_publisher(Clock, '/clock', 10)
+    assert wait_until(lambda: clock_pub.publish(Clock(clock=Time(sec=100))) or
+                      planner.get_clock().now().nanoseconds > 0)
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK

@@ -8,6 +8,7 @@ row's choices or failing the node's own cross-parameter check, with the reason.
 """
 
 import dataclasses
+import difflib
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -74,6 +75,9 @@ def declare(node, specs, cross_check=None):
 
     """
     by_name = {spec.name: spec for spec in specs}
+    unknown = unknown_overrides(node, by_name)
+    if unknown:
+        node.get_logger().warning('unknown parameters ignored: ' + '; '.join(unknown))
     for spec in specs:
         node.declare_parameter(spec.name, spec.default, spec.descriptor())
 
@@ -104,3 +108,26 @@ def declare(node, specs, cross_check=None):
 
     node.add_on_set_parameters_callback(on_set)
     return values
+
+
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+"""Parameters every rclpy node declares itself."""
+
+
+def unknown_overrides(node, known):
+    """
+    Return, one line each, the overrides (``-p``, params files) that name no parameter.
+
+    A misspelt name (``num_point``) would otherwise be silently ignored and the default used;
+    each line suggests the closest known name.
+    """
+    # rclpy keeps the node's overrides (from the command line, params files and the
+    # constructor) in this attribute and offers no public accessor.
+    overrides = getattr(node, '_parameter_overrides', {})
+    lines = []
+    for name in sorted(overrides):
+        if name in known or name in ROS_PARAMETERS or name.startswith('qos_overrides.'):
+            continue
+        close = difflib.get_close_matches(name, list(known), n=1)
+        lines.append(f'{name} (did you mean {close[0]}?)' if close else name)
+    return lines

@@ -22,6 +22,7 @@ from nav_msgs.msg import Path
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from scope_ros.core import guides, request, shapes
@@ -141,7 +142,9 @@ class PlannerNode(Node):
                                  qos_profile_sensor_data)
         self.create_subscription(Path, interface.TARGET_SHAPE, self._on_target,
                                  interface.REQUESTS)
-        self.create_timer(1.0, self._report_state)
+        # On the steady clock: with use_sim_time and no /clock yet, ROS time stands still, and
+        # the state status is what tells the user so.
+        self.create_timer(1.0, self._report_state, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._solved_signal = self.create_guard_condition(self._on_solved,
                                                           callback_group=self._plan_group)
         # In the plan group: a cancel and a waypoint never interleave.
@@ -209,6 +212,7 @@ class PlannerNode(Node):
             request_id = self.requests
             current = self._current
         try:
+            self._check_clock()
             self._check_fresh(current)
             job = self._job(request_id, msg, None if current is None else current[0])
         except ValueError as error:  # ShapeError included: the request cannot be planned
@@ -253,6 +257,17 @@ class PlannerNode(Node):
         response.message = 'cable length renewed: the next current shape sets it'
         self.get_logger().info(response.message)
         return response
+
+    def _waiting_for_clock(self):
+        """Tell whether ROS time is simulated and no /clock message has come yet."""
+        clock = self.get_clock()
+        return clock.ros_time_is_active and clock.now().nanoseconds == 0
+
+    def _check_clock(self):
+        if self._waiting_for_clock():
+            raise ShapeError('use_sim_time is true and no /clock message has come yet: a plan '
+                             'could not be stamped or streamed; publish /clock or set '
+                             'use_sim_time false')
 
     def _check_fresh(self, current):
         limit = self.param('max_shape_age')
@@ -488,6 +503,10 @@ class PlannerNode(Node):
                       ('last_replan_latency_s', 'none' if self.replan_latency is None
                        else f'{self.replan_latency:.6f}'),
                       ('solving', self.worker.busy), ('streaming', self.streaming)]
+        if self._waiting_for_clock():
+            self._publish_status(interface.STATE_STATUS, DiagnosticStatus.WARN,
+                                 'waiting for /clock (use_sim_time is true)', values)
+            return
         if current is None:
             self._publish_status(interface.STATE_STATUS, DiagnosticStatus.WARN,
                                  'waiting for current_shape', values)

@@ -27,8 +27,14 @@ def test_the_mock_gripper_is_driven_to_the_target_along_the_streamed_waypoints(r
     assert loop.current.wait_for(at_rest_within(target, 1e-3)), 'the cable did not reach it'
     final = loop.shape()
     print(f'final shape error (mean, max) m: {shapes.shape_error(final, target)}')
-    # The plan ends where the cable ended: the mock took the planned shapes, not a shortcut.
-    np.testing.assert_allclose(final, plan[-1], rtol=0, atol=1e-12)
+    # The plan ends where the cable ended: the mock took the planned shapes, not a shortcut,
+    # at the cable's own length (the target is 1 µm shorter than the cable).
+    np.testing.assert_array_equal(final[[0, -1]], plan[-1, [0, -1]])
+    assert shapes.shape_error(final, plan[-1])[1] < 1e-5
+    # SCOPE's shapes are up to 1 cm shorter than the cable: the ideal cable is not.
+    assert shapes.length(plan).min() < shapes.length(start) - 5e-3
+    lengths = [shapes.length(messages.path_to_points(m)) for m in loop.current.messages]
+    np.testing.assert_allclose(lengths, shapes.length(start), rtol=1e-12)
 
     for j, collector in enumerate(loop.waypoints):
         assert collector.wait_for(lambda msgs: len(msgs) >= len(plan))

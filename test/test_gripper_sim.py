@@ -11,8 +11,10 @@ STEP_NS = 100_000_000
 
 
 def plan_and_sim(max_speed=10.0):
-    start, target = tasks.task('QSW->HSW')
-    trajectory = shapes.linear_interpolation(start, target, 5)
+    # A plan that moves the cable without changing its length: the ideal cable takes each
+    # shape as it is.
+    start, _ = tasks.task('QSW->HSW')
+    trajectory = start + np.arange(5)[:, None, None] * np.array([0.01, 0.02])
     sim = MockGripper(start, max_speed)
     return trajectory, sim
 
@@ -54,6 +56,45 @@ def test_grippers_move_at_their_bounded_speed_and_the_cable_keeps_pace():
     assert 0.0 < fraction < 1.0 and sim.progress == pytest.approx(fraction, rel=1e-12)
     np.testing.assert_allclose(sim.shape, (1 - fraction) * trajectory[0]
                                + fraction * trajectory[1], rtol=0, atol=1e-12)
+
+
+def test_the_ideal_cable_keeps_its_length_where_the_plan_compresses_it():
+    start, target = tasks.task('QSW->HSW')
+    trajectory = shapes.linear_interpolation(start, target, 5)
+    assert shapes.length(trajectory[2]) < shapes.length(start) - 0.01      # 1.5 % short
+    sim = MockGripper(start, 10.0)
+    sim.set_plan(trajectory, 0, np.arange(5) * 0.1)
+    for k in range(3):
+        send(sim, trajectory, k)
+        sim.advance(0.1)
+    # The planned shape, held at the cable's length: same ends, same shape along the chord.
+    planned = trajectory[2]
+    np.testing.assert_array_equal(sim.shape[[0, -1]], planned[[0, -1]])
+    assert shapes.length(sim.shape) == pytest.approx(shapes.length(start), rel=1e-12)
+    chord = planned[-1] - planned[0]
+    np.testing.assert_allclose(sim.shape @ chord, planned @ chord, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize('dimension', (2, 3))
+def test_a_shape_flattened_across_its_chord_gets_its_length_back(dimension):
+    # Scaling the offsets across the chord by 0.3 and asking for the old length must give the
+    # old shape back: the factor that does it is unique.
+    rng = np.random.default_rng(dimension)
+    for _ in range(20):
+        shape = np.cumsum(rng.normal(0.0, 0.05, (12, dimension)), axis=0)
+        chord = (shape[-1] - shape[0]) / np.linalg.norm(shape[-1] - shape[0])
+        along = shape[0] + np.outer((shape - shape[0]) @ chord, chord)
+        flat = along + 0.3 * (shape - along)
+        assert shapes.length(flat) < shapes.length(shape)
+        np.testing.assert_allclose(shapes.at_length(flat, shapes.length(shape)), shape,
+                                   rtol=0, atol=1e-12)
+
+
+def test_a_shape_with_no_bend_or_already_too_long_is_kept():
+    straight = np.column_stack([np.linspace(0.0, 1.0, 5), np.zeros(5)])
+    np.testing.assert_array_equal(shapes.at_length(straight, 2.0), straight)
+    zigzag = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.0], [2.0, 0.0], [2.0, 0.1]])
+    np.testing.assert_array_equal(shapes.at_length(zigzag, 2.0), zigzag)
 
 
 def test_waypoints_wait_for_their_plan_and_stale_ones_are_dropped():

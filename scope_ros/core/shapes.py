@@ -197,6 +197,56 @@ def resample(shape, num_points):
     return out
 
 
+def at_length(shape, cable_length):
+    """
+    Return a shape ``cable_length`` long with the same ends: its bends deepened or flattened.
+
+    The offsets of the nodes across the chord (first to last node) are scaled by one factor,
+    found by root-finding, so a compressed shape takes up its slack the way its bends
+    already go; along the chord nothing moves. Each segment's length grows with the factor,
+    so the factor is unique. A shape that has no bend (all nodes on the chord) or whose
+    length cannot be reached this way is returned unchanged.
+
+    Parameters
+    ----------
+    shape : array_like, shape (N, d)
+        The shape.
+    cable_length : float
+        The length wanted (m).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, d)
+
+    """
+    from scipy.optimize import brentq
+    shape = np.array(shape, dtype=float)
+    chord = shape[-1] - shape[0]
+    span = float(np.linalg.norm(chord))
+    relative = shape - shape[0]
+    if span > 0.0:
+        along = np.outer(relative @ chord / span**2, chord)
+    else:                           # a closed loop: scale the whole shape about its ends
+        along = np.zeros_like(relative)
+    across = relative - along
+
+    def excess(factor):
+        return length(shape[0] + along + factor * across) - cable_length
+
+    if (abs(excess(1.0)) <= 4 * np.finfo(float).eps * cable_length
+            or not np.any(np.abs(across) > 0.0) or excess(0.0) > 0.0):
+        return shape
+    high = 1.0
+    while excess(high) < 0.0:
+        high *= 2.0
+        if high > 1e12:
+            return shape
+    factor = brentq(excess, 0.0, high, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+    out = shape[0] + along + factor * across
+    out[0], out[-1] = shape[0], shape[-1]           # exactly where the grippers hold them
+    return out
+
+
 def linear_interpolation(start, target, num_steps):
     """
     Linear interpolation ``g[t] = (1 - t/(T-1)) start + t/(T-1) target``.

@@ -60,15 +60,23 @@ class CableModel(abc.ABC):
 
 class IdealCable(CableModel):
     """
-    A cable that takes exactly the planned shape matching the grippers' progress.
+    A cable that takes the planned shape matching the grippers' progress, at its own length.
 
-    Without a plan it keeps its shape (the mock gripper moves only along plans it knows).
+    A real cable does not shorten: where a plan's shape is shorter than the cable (SCOPE only
+    forbids stretching), the cable takes up the slack in the plan's own bends
+    (:func:`~scope_ros.core.shapes.at_length`: same ends, the offsets across the chord
+    scaled). Without a plan it keeps its shape (the mock gripper moves only along plans it
+    knows).
     """
 
+    def __init__(self, shape):
+        super().__init__(shape)
+        self.cable_length = float(shapes.length(self._shape))
+
     def update(self, left, right, planned_shape=None):
-        """Take the planned shape if there is one (see base class)."""
+        """Take the planned shape, at the cable's length, if there is one (see base class)."""
         if planned_shape is not None:
-            self._shape = np.array(planned_shape, dtype=float)
+            self._shape = shapes.at_length(planned_shape, self.cable_length)
         return self.shape
 
 

@@ -67,6 +67,34 @@ def test_a_request_waiting_behind_a_solve_is_replaced_by_a_newer_one(worker, gat
     assert outcomes[1].result.status is Status.OPTIMAL
 
 
+def test_a_job_is_solved_on_the_callers_thread_only_when_the_solver_is_idle(worker, gate):
+    gate.release.set()
+    solved = worker.solve_now(job(1))
+    assert not solved.superseded and solved.result.status is Status.OPTIMAL
+    assert gate.entered.messages[-1].request_id == 1 and not worker.busy
+    gate.release.clear()
+    worker.submit(job(2))
+    assert gate.entered.wait_for(lambda jobs: len(jobs) == 2)      # 2 on the solver thread
+    assert worker.solve_now(job(3)) is None                        # busy: nothing solved
+    assert len(gate.entered.messages) == 2
+
+
+def test_a_request_submitted_during_a_solve_on_the_callers_thread_waits_and_supersedes(
+        worker, gate):
+    outcome = []
+    caller = threading.Thread(target=lambda: outcome.append(worker.solve_now(job(1))))
+    caller.start()
+    assert gate.entered.wait_for()                      # 1 is solved on the caller's thread
+    assert worker.submit(job(2)) is None                # 2 waits: one solve at a time
+    # Absence can only be seen over a while: 2 must not start within 50 ms of being queued.
+    assert not gate.entered.wait_for(lambda jobs: len(jobs) > 1, timeout=0.05)
+    gate.release.set()
+    caller.join(WAIT)
+    assert outcome[0].job.request_id == 1 and outcome[0].superseded
+    assert worker.done.wait(WAIT)
+    assert [(o.job.request_id, o.superseded) for o in worker.take()] == [(2, False)]
+
+
 def test_a_replan_is_queued_only_when_the_solver_is_idle(worker, gate):
     replan = job(1, Replan(generation=1, step0_due_ns=0, queued_at=0.0))
     worker.submit(job(1))

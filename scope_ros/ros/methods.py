@@ -12,6 +12,10 @@ lengths; ``scope_physical``: gripper poses whose rod equilibria follow the refin
 PLANAR_METHODS = ('scope_physical', 'energy')
 """Methods whose rod model is planar."""
 
+QUICK_SIZE = 900
+"""Largest N x T at which a ``scope`` plan is quick: the closed form takes 0.1 ms, and even the
+conic path stays near 20 ms."""
+
 
 class Methods:
     """
@@ -34,6 +38,16 @@ class Methods:
         if planner is None:
             planner = self._physical[subdivisions] = PhysicalPlanner(self.planner, subdivisions)
         return planner
+
+    def quick(self, job):
+        """
+        Tell whether a job is solved fast enough to be solved on the executor's thread.
+
+        Handing a job to the solver thread and its plan back costs a millisecond or two of
+        thread switches: more than a small SCOPE plan takes.
+        """
+        return (job.settings.method == 'scope'
+                and job.settings.num_steps * len(job.request.start) <= QUICK_SIZE)
 
     def solve(self, job):
         """Return the job's :class:`scope_ros.core.PlanResult`."""

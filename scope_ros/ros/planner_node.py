@@ -90,15 +90,18 @@ class PlannerNode(Node):
 
     Threads: the executor's callbacks validate requests (so a bad one is refused at once) and
     publish; the :class:`~scope_ros.ros.worker.PlanWorker` solves on its own thread, so a long
-    solve does not hold up current shapes, new targets or the state status. A finished job
-    comes back to the executor through a guard condition; publishing plans and streaming their
-    waypoints share one mutually exclusive callback group, so a preempted stream cannot send
-    after its successor started.
+    solve does not hold up current shapes, new targets or the state status; a quick job (a
+    small ``scope`` plan) is solved in the target's callback when that thread is idle. A
+    finished job comes back to the executor through a guard condition; targets, publishing
+    plans and streaming their waypoints share one mutually exclusive callback group, so a
+    preempted stream cannot send after its successor started.
 
     Parameters
     ----------
     solver : object, optional
         What solves a job: ``solver.solve(job) -> PlanResult``; :class:`Methods` by default.
+        If it has ``solver.quick(job) -> bool``, a quick job is solved on the executor's
+        thread when the solver thread is idle.
     **kwargs
         Passed to :class:`rclpy.node.Node` (context, parameter_overrides, cli_args ...).
 
@@ -140,8 +143,9 @@ class PlannerNode(Node):
         # A tracker's ordered points; kept as they come, decoded only when planned from.
         self.create_subscription(PointCloud2, interface.CURRENT_SHAPE_CLOUD, self._on_current,
                                  qos_profile_sensor_data)
+        # In the plan group: a request solved at once publishes its plan from this callback.
         self.create_subscription(Path, interface.TARGET_SHAPE, self._on_target,
-                                 interface.REQUESTS)
+                                 interface.REQUESTS, callback_group=self._plan_group)
         # On the steady clock: with use_sim_time and no /clock yet, ROS time stands still, and
         # the state status is what tells the user so.
         self.create_timer(1.0, self._report_state, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -223,6 +227,13 @@ class PlannerNode(Node):
                          f'rejected: cannot read the target: {type(error).__name__}: {error}')
             return
         job.received_at = received_at
+        # A quick job is solved here when the solver thread is idle (see Methods.quick).
+        quick = getattr(self.solver, 'quick', None)
+        if quick is not None and quick(job):
+            outcome = self.worker.solve_now(job)
+            if outcome is not None:
+                self._handle([outcome])
+                return
         replaced = self.worker.submit(job)
         if replaced is not None:
             self._report_superseded(replaced)
@@ -301,7 +312,10 @@ class PlannerNode(Node):
     # --- outputs (executor thread, plan group) ------------------------------------------------
 
     def _on_solved(self):
-        for outcome in self.worker.take():
+        self._handle(self.worker.take())
+
+    def _handle(self, outcomes):
+        for outcome in outcomes:
             try:
                 if outcome.superseded:
                     self._report_superseded(outcome.job)

@@ -149,6 +149,25 @@ class PlanWorker:
             self._lock.notify_all()
         return None if replaced is None or replaced.is_replan else replaced
 
+    def solve_now(self, job):
+        """
+        Solve a request's job on the calling thread if the solver is idle; return its Outcome.
+
+        Returns None, solving nothing, when a job waits or is being solved or an outcome waits:
+        then the job must be :meth:`submit`-ted. A request submitted meanwhile (from another
+        thread) waits for this solve and supersedes it.
+        """
+        with self._lock:
+            if self._pending is not None or self._solving is not None or self._done:
+                return None
+            self._solving = job
+        result = self._solve_safely(job)
+        with self._lock:
+            self._solving = None
+            newer = self._pending is not None
+            self._lock.notify_all()
+        return Outcome(job, None if newer else result)
+
     def offer_replan(self, job):
         """Queue a replan if the solver is idle and no outcome waits; return whether it did."""
         with self._lock:
@@ -176,7 +195,9 @@ class PlanWorker:
     def _run(self):
         while True:
             with self._lock:
-                self._lock.wait_for(lambda: self._pending is not None or self._closing)
+                # Not while a job is solved on the caller's thread (solve_now): one at a time.
+                self._lock.wait_for(lambda: (self._pending is not None and self._solving is None)
+                                    or self._closing)
                 if self._closing:
                     return
                 job, self._pending = self._pending, None

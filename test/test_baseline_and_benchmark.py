@@ -81,17 +81,16 @@ def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances
         full = planner.plan(start, target, t, guide=guide, w_guide=w_guide, path='full')
         plain = reference_scope(start, target, guide, 1.0, w_guide, ours.segment_length)
         assert ours.success and full.success and plain is not None, trial
-        # Two interior-point answers agree to about sqrt(gap) (see CLARABEL_SETTINGS); an
-        # exact shortcut is as close to either as that one is to the optimum.
-        tolerance = 3e-5 if ours.solve_path == 'conic' else 1e-5
-        np.testing.assert_allclose(ours.trajectory, plain, atol=tolerance, err_msg=str(trial))
-        np.testing.assert_allclose(ours.trajectory, full.trajectory, atol=tolerance)
+        # The plain interior-point answer is off by about sqrt(its gap) (see
+        # CLARABEL_SETTINGS); two certified answers agree to their certified bounds.
+        np.testing.assert_allclose(ours.trajectory, plain, atol=3e-5, err_msg=str(trial))
+        np.testing.assert_allclose(ours.trajectory, full.trajectory, atol=1e-9)
         lengths = shapes.segment_lengths(ours.trajectory)
         assert lengths.max() <= ours.segment_length * (1 + 1e-6)
         active += bool(np.any(lengths[1:-1] > ours.segment_length * (1 - 1e-5)))
         used[ours.solve_path] += 1
     print(f'solve paths used: {dict(used)}; instances with active cones: {active}')
-    assert set(used) == {'closed_form', 'end_cones', 'conic'} and active >= 5
+    assert set(used) == {'closed_form', 'active_set'} and active >= 5
 
 
 def test_a_forced_shortcut_that_cannot_certify_fails_instead_of_answering():

@@ -88,13 +88,13 @@ def test_a_solver_time_limit_hit_is_a_failure_and_nothing_is_published(ros):
     values = status_values(status)
     assert values['status'] == 'time_limit'
     # The limit ends the plan: auto does not start the conic fallback with a fresh budget.
-    assert values['solve_path'] == 'end_cones'
+    assert values['solve_path'] == 'active_set'
     assert planner.plan is None and client.trajectories.messages == []
     planner.set_parameters([Parameter('solver_time_limit', value=0.0)])
     status = client.send(planner, None, target)
     assert status.level == DiagnosticStatus.OK
     # The same request, solved: it needs Clarabel (the closed form does not certify).
-    assert status_values(status)['solve_path'] in ('end_cones', 'conic')
+    assert status_values(status)['solve_path'] in ('active_set', 'conic')
 
 
 def test_parameter_changes_apply_to_the_next_plan_and_compile_once(ros):

@@ -3,8 +3,8 @@
 from scope_ros.core import shapes
 from scope_ros.core.result import Status
 
-CONE_TOLERANCE = 1e-7
-"""Relative slack on l0 when certifying a shortcut's answer (Clarabel's own is about 1e-8)."""
+CONE_TOLERANCE = 1e-9
+"""Relative slack on l0 an answer's segments may have (rounding of cones that bind)."""
 
 
 def cone_check(trajectory, segment_length):

@@ -86,10 +86,16 @@ class Full:
         status, reason = _solve(self.problem, options)
         self.solves += 1
         trajectory = None
-        if status is Status.OPTIMAL:
+        # An inaccurate answer is still a candidate: the dispatcher's certificate decides.
+        if status in (Status.OPTIMAL, Status.INACCURATE) and self.interior.value is not None:
             trajectory = np.concatenate([instance.start[None],
                                          self.interior.value.reshape(T - 2, N, d),
                                          instance.target[None]])
+            # The multiplier of |e_j| <= l0 is lam_j l0 for lam_j of (|e_j|^2 - l0^2) / 2.
+            dual = self.problem.constraints[0].dual_value
+            multipliers = (None if dual is None
+                           else np.ravel(dual) / instance.segment_length)
+            return PathOutcome(trajectory, status, reason, compiled, multipliers=multipliers)
         return PathOutcome(trajectory, status, reason, compiled)
 
 

@@ -22,6 +22,8 @@ class PathOutcome:
         Whether this call built the path's solver.
     gap : float
         The certified bound on objective - optimum, or NaN where the path has none.
+    multipliers : numpy.ndarray or None
+        The cones' multipliers of the answer, where the path has them.
 
     """
 
@@ -30,3 +32,4 @@ class PathOutcome:
     reason: str
     compiled: bool = False
     gap: float = float('nan')
+    multipliers: object = None

@@ -26,13 +26,6 @@ def _guide(guide, start, target, num_steps):
     return np.asarray(guide, dtype=float)
 
 
-def _warm_trajectory(warm_start):
-    if warm_start is None:
-        return None
-    trajectory = getattr(warm_start, 'trajectory', warm_start)
-    return None if trajectory is None else np.asarray(trajectory, dtype=float)
-
-
 class Planner:
     """
     Plans with SCOPE, keeping one :class:`ScopeProblem` (and refinement) per size and weights.
@@ -77,7 +70,6 @@ class Planner:
         """Plan with SCOPE; see :func:`plan`."""
         start = np.asarray(start, dtype=float)
         target = np.asarray(target, dtype=float)
-        _ = _warm_trajectory(warm_start)     # the direct paths do not use one (see plan)
         if time_limit is not None:
             solver_options['time_limit'] = float(time_limit)
         with self._lock:
@@ -85,7 +77,7 @@ class Planner:
                                    w_guide)
             return problem.solve(start, target, _guide(guide, start, target, num_steps),
                                  segment_length=segment_length, cable_length=cable_length,
-                                 path=path, **solver_options)
+                                 path=path, warm_start=warm_start, **solver_options)
 
     def plan_inextensible(self, start, target, num_steps, guide='linear', w_smooth=1.0,
                           w_guide=0.1, segment_length=None, cable_length=None,
@@ -153,9 +145,10 @@ def plan(start, target, num_steps, guide='linear', w_smooth=1.0, w_guide=0.1,
         default (docs/method.md, section 2).
     cable_length : float, optional
         L, what length errors are measured against; the start's length by default.
-    warm_start : PlanResult or array_like, shape (T, N, d), optional
-        A previous plan. Accepted for every method; the direct solve paths of today do not
-        need it.
+    warm_start : PlanResult, optional
+        A previous certified plan of the same size (N, T, d): the active-set Newton starts from
+        its binding cones and multipliers (the node passes its last plan on replans); a plan
+        of another size is ignored.
     time_limit : float, optional
         Seconds the conic solver may take; hitting it is a failure (``Status.TIME_LIMIT``).
     path : str

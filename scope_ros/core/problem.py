@@ -14,30 +14,65 @@ class with ``solve(instance, options, previous) -> PathOutcome``; they are built
 because most plans end at the closed form and closed-loop replanning asks for many sizes.
 """
 
+import dataclasses
 import time
 
+import numpy as np
 from scope_ros.core.closed_form import ClosedForm
 from scope_ros.core.conic import Conic
 from scope_ros.core.instance import make_instance
+from scope_ros.core.kkt import ActiveSet, ActiveSetNewton, certified, KKTSystem
 from scope_ros.core.paths import PathOutcome
 from scope_ros.core.result import PlanResult, Status
 
-SOLVE_PATHS = ('auto', 'closed_form', 'end_cones', 'conic', 'full')
+SOLVE_PATHS = ('auto', 'closed_form', 'active_set', 'end_cones', 'conic', 'full')
 """
 How :meth:`ScopeProblem.solve` may reach the optimum.
 
 ``'closed_form'``: the unconstrained minimiser, exact when it satisfies every cone (convex
 objective, KKT with zero multipliers). ``'end_cones'``: the problem with only the two end
 segments' cones, exact when its solution satisfies every cone (it is a relaxation).
+``'active_set'``: Newton on the KKT system of the binding cones, from a previous plan's
+active set and multipliers (``warm_start``) or from the closed form.
 ``'conic'``: the whole problem, assembled once as Clarabel's matrices. ``'full'``: the whole
-problem as the compiled cvxpy model, the reference. ``'auto'`` tries closed_form, end_cones,
-then conic, and returns the first certified answer. cvxpy's DPP compilation stores a tensor of
-size (variables x parameters), 40 GiB at N = 200, T = 100, which is why the fallback does not go
-through cvxpy.
+problem as the compiled cvxpy model, the reference. ``'auto'`` tries closed_form, active_set,
+then conic, and returns the first certified answer. Every path solves in a frame centred on
+the start shape and scaled by the cable's length, and every answer but the closed form's is
+certified by a dual point (:func:`scope_ros.core.kkt.certified`). cvxpy's DPP compilation
+stores a tensor of size (variables x parameters), 40 GiB at N = 200, T = 100, which is why
+the fallback does not go through cvxpy.
 """
 
-AUTO = ('closed_form', 'end_cones', 'conic')
+AUTO = ('closed_form', 'active_set', 'conic')
 """The paths ``auto`` tries, in order."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """Coordinates centred on the start shape and scaled by the cable's length."""
+
+    centre: np.ndarray
+    scale: float
+
+    @classmethod
+    def of(cls, instance):
+        """Return the frame of an instance (its start's centroid, its cable length)."""
+        return cls(instance.start.mean(axis=0), instance.cable_length)
+
+    def to_local(self, points):
+        """Map points (..., d) into the frame."""
+        return (np.asarray(points, dtype=float) - self.centre) / self.scale
+
+    def from_local(self, points):
+        """Map points (..., d) back out of the frame."""
+        return points * self.scale + self.centre
+
+    def instance(self, instance):
+        """Return the instance in the frame (its l0 scaled, its cable of length 1)."""
+        return dataclasses.replace(
+            instance, start=self.to_local(instance.start), target=self.to_local(instance.target),
+            guide=self.to_local(instance.guide),
+            segment_length=instance.segment_length / self.scale, cable_length=1.0)
 
 
 class ScopeProblem:
@@ -72,6 +107,15 @@ class ScopeProblem:
         self.dims = (int(num_points), int(num_steps), int(dimension))
         self.w_smooth, self.w_guide = float(w_smooth), float(w_guide)
         self._paths = {'closed_form': ClosedForm(self.dims, self.w_smooth, self.w_guide)}
+        self._system = self._newton = None
+
+    @property
+    def system(self):
+        """Return the problem's KKT matrices (built on first use)."""
+        if self._system is None:
+            self._system = KKTSystem(self.dims, self.w_smooth, self.w_guide)
+            self._newton = ActiveSetNewton(self._system)
+        return self._system
 
     @property
     def key(self):
@@ -88,6 +132,8 @@ class ScopeProblem:
             elif name == 'full':
                 from scope_ros.core.cvxpy_models import Full
                 solver = Full(self.dims, *weights)
+            elif name == 'active_set':
+                solver = ActiveSet(self.system, self._paths['closed_form'])
             elif name == 'end_cones':
                 from scope_ros.core.cvxpy_models import EndCones
                 solver = EndCones(self.dims, *weights, self._paths['closed_form'])
@@ -97,7 +143,7 @@ class ScopeProblem:
         return solver
 
     def solve(self, start, target, guide=None, segment_length=None, cable_length=None,
-              path='auto', **solver_options):
+              path='auto', warm_start=None, **solver_options):
         """
         Plan from ``start`` to ``target``.
 
@@ -115,6 +161,9 @@ class ScopeProblem:
             L for the length errors; the start shape's length by default.
         path : str
             One of :data:`SOLVE_PATHS`.
+        warm_start : PlanResult, optional
+            A previous certified plan of the same size: ``active_set`` starts from its active
+            cones and multipliers.
         **solver_options
             Passed to Clarabel (e.g. ``time_limit``, ``max_iter``).
 
@@ -126,28 +175,68 @@ class ScopeProblem:
         """
         if path not in SOLVE_PATHS:
             raise ValueError(f'path must be one of {", ".join(SOLVE_PATHS)}; got {path!r}')
-        instance = make_instance(self.dims, start, target, guide, segment_length, cable_length)
+        given = make_instance(self.dims, start, target, guide, segment_length, cable_length)
+        # Position and scale must not change the answer: the solvers' tolerances are absolute.
+        frame = Frame.of(given)
+        instance = frame.instance(given)
+        warm = self._warm(warm_start, frame)
         began = time.perf_counter()
         compiled = False
         outcome, used = None, path
         for name in (AUTO if path == 'auto' else (path,)):
             if name == 'end_cones' and self.dims[0] < 4:
-                if path == 'auto':
-                    continue
                 outcome = PathOutcome(None, Status.NOT_CERTIFIED, 'end_cones needs N >= 4: '
                                       'its two end pairs of nodes overlap')
                 break
+            if path == 'auto' and name == 'active_set' and not self._worth_newton(outcome):
+                continue
             previous = outcome.trajectory if outcome is not None else None
-            outcome, used = self.path(name).solve(instance, solver_options, previous), name
+            solver = self.path(name)
+            if name == 'active_set':
+                outcome = solver.solve(instance, solver_options, previous, warm)
+            else:
+                outcome = solver.solve(instance, solver_options, previous)
+            used = name
             compiled |= outcome.compiled
+            candidate = (outcome.status in (Status.OPTIMAL, Status.INACCURATE)
+                         and outcome.trajectory is not None)
+            if candidate and name != 'closed_form':
+                # active_set's answer is Newton's fixed point already: no polish.
+                outcome = certified(self.system, self._newton, instance, outcome,
+                                    polish=name != 'active_set')
             # A solver limit hit is the plan's failure, not a reason to start again.
             if outcome.status is Status.OPTIMAL or outcome.status.limit:
                 break
         success = outcome.status is Status.OPTIMAL
-        return PlanResult(trajectory=outcome.trajectory if success else None,
-                          status=outcome.status, reason=outcome.reason,
+        trajectory = None
+        if success:
+            trajectory = frame.from_local(outcome.trajectory)
+            trajectory[0], trajectory[-1] = given.start, given.target      # exactly as given
+        multipliers = outcome.multipliers
+        if success and multipliers is None:
+            multipliers = np.zeros((self.dims[1] - 2) * (self.dims[0] - 1))
+        return PlanResult(trajectory=trajectory, status=outcome.status, reason=outcome.reason,
                           solve_time=time.perf_counter() - began,
-                          cable_length=instance.cable_length,
-                          segment_length=instance.segment_length, solve_path=used,
-                          compiled=compiled, gap=outcome.gap if success else float('nan'),
-                          final_error=0.0 if success else float('nan'))
+                          cable_length=given.cable_length,
+                          segment_length=given.segment_length, solve_path=used,
+                          compiled=compiled,
+                          # The objective is quadratic in positions: it scales as L^2.
+                          gap=outcome.gap * frame.scale ** 2 if success else float('nan'),
+                          final_error=0.0 if success else float('nan'),
+                          multipliers=multipliers if success else None)
+
+    def _warm(self, warm_start, frame):
+        """Return a previous plan's (trajectory, multipliers) in this frame, or None."""
+        N, T, d = self.dims
+        trajectory = getattr(warm_start, 'trajectory', None)
+        multipliers = getattr(warm_start, 'multipliers', None)
+        if (trajectory is None or multipliers is None
+                or np.shape(trajectory) != (T, N, d)
+                or np.shape(multipliers) != ((T - 2) * (N - 1),)):
+            return None
+        return frame.to_local(trajectory), np.asarray(multipliers, dtype=float)
+
+    @staticmethod
+    def _worth_newton(outcome):
+        """Tell whether the closed form's outcome leaves work for active_set (auto)."""
+        return outcome is None or outcome.status is Status.NOT_CERTIFIED

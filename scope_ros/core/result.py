@@ -89,6 +89,10 @@ class PlanResult:
         Mean node distance (m) from the last planned shape to the target: 0 where the target
         is a hard constraint (SCOPE), the predicted distance where it is not (scope_physical,
         the baseline); NaN when the plan failed.
+    multipliers : numpy.ndarray or None
+        SCOPE's cone multipliers, ((T-2)(N-1),), of a certified plan (zero for inactive cones;
+        they do not change with the frame or the scale); a later plan starts from them
+        (``warm_start``).
 
     """
 
@@ -103,6 +107,7 @@ class PlanResult:
     gap: float = float('nan')
     iterations: int = 0
     final_error: float = float('nan')
+    multipliers: object = None
 
     @property
     def success(self):

@@ -1,0 +1,328 @@
+"""
+SCOPE's optimality system: a dual certificate for any answer, and Newton on the active cones.
+
+Every answer the planner reports optimal carries ``gap``, an upper bound on objective - optimum
+from a dual feasible point (docs/method.md, section 13):
+
+    gap = 1/2 delta' H_lam delta + 1/2 sum_j lam_j (l0^2 - |e_j(x)|^2),   delta = x - x(lam)
+
+for the answer x and multipliers lam >= 0, x(lam) the minimiser of the Lagrangian. The active
+cones' multipliers come from :class:`ActiveSetNewton`: Newton's method on the KKT system of the
+cones that bind, with cones added while violated and dropped while their multiplier is
+negative, from the cone-free minimiser (cold) or from a previous plan's active set and
+multipliers (warm). At its fixed point the gap is at rounding level.
+
+Coordinates: the stacked interior steps x of :class:`scope_ros.core.conic.QuadraticForm`, in a
+frame centred on the cable and scaled by its length (see :mod:`scope_ros.core.problem`), so
+that the tolerances below are relative to the cable.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from scope_ros.core import operators
+from scope_ros.core.certify import CONE_TOLERANCE
+from scope_ros.core.conic import QuadraticForm
+from scope_ros.core.paths import PathOutcome
+from scope_ros.core.result import Status
+
+FEASIBILITY = CONE_TOLERANCE
+"""Largest relative excess |e_j| / l0 - 1 an answer may have (rounding of a binding cone)."""
+
+RELATIVE_GAP = 1e-9
+"""A success's gap is at most this times its objective."""
+
+NEAR_ACTIVE = 1e-4
+"""A cone within this relative distance of l0 (and a multiplier not negligible) starts a
+polish as active: an interior-point answer at 1e-10 may be 1e-5 L from the optimum."""
+
+RESIDUAL = 1e-13
+"""Newton stops when the KKT residual is this small (in the cable-scaled frame)."""
+
+MAX_NEWTON = 30
+"""Newton steps per active set."""
+
+MAX_CHANGES = 40
+"""Active-set changes before giving up (the conic path takes over)."""
+
+
+@dataclasses.dataclass
+class Certificate:
+    """
+    A certified bound on an answer's distance from SCOPE's optimum.
+
+    Attributes
+    ----------
+    objective : float
+        w1 S + w2 M of the answer (in the frame it was computed in).
+    gap : float
+        Upper bound on objective - optimum, from the dual point ``multipliers``.
+    excess : float
+        Largest |e_j| / l0 - 1 over the cones (<= FEASIBILITY for a feasible answer).
+    multipliers : numpy.ndarray
+        The cones' multipliers lam >= 0, (T-2)(N-1).
+
+    """
+
+    objective: float
+    gap: float
+    excess: float
+    multipliers: np.ndarray
+
+    def holds(self, relative_gap):
+        """Tell whether the answer is feasible and its gap at most ``relative_gap`` x objective."""
+        return (self.excess <= FEASIBILITY and np.isfinite(self.gap)
+                and self.gap <= relative_gap * max(self.objective, np.finfo(float).tiny))
+
+
+class KKTSystem:
+    """
+    SCOPE's objective and cones for one size and weights, as sparse matrices over x.
+
+    Its arguments are (N, T, d) as ``dims``, and the weights w1 and w2.
+    """
+
+    def __init__(self, dims, w_smooth, w_guide, form=None):
+        N, T, d = self.dims = dims
+        self.form = form or QuadraticForm(dims, w_smooth, w_guide)
+        upper = self.form.P
+        self.H = (upper + sp.triu(upper, 1).T).tocsc()
+        self.C = operators.along_cable(N, T - 2, d, sparse_format='csr')
+        self.cones = (T - 2) * (N - 1)
+        self._w = (w_smooth, w_guide)
+
+    def linear_term(self, instance):
+        """Return q of the instance (its start, target and guide)."""
+        return self.form.linear_term(instance.start, instance.target, instance.guide)
+
+    def constant(self, instance):
+        """Return the objective's constant w1 |c|^2 + w2 |g|^2."""
+        N, T, d = self.dims
+        w_smooth, w_guide = self._w
+        # c: the boundary differences with the interior at zero (step 0 and T-2 of S).
+        c = np.concatenate([instance.start.ravel(), instance.target.ravel()])
+        g = instance.guide[1:T - 1, 1:N - 1]
+        return w_smooth * float(c @ c) + w_guide * float(np.sum(g * g))
+
+    def objective(self, x, q, constant):
+        """Return 0.5 x'Hx + q'x + const."""
+        return 0.5 * float(x @ (self.H @ x)) + float(q @ x) + constant
+
+    def segments(self, x):
+        """Return every cone's segment e_j, ((T-2)(N-1), d)."""
+        return (self.C @ x).reshape(self.cones, self.dims[2])
+
+    def lagrangian_hessian(self, multipliers):
+        """Return H + sum_j lam_j C_j'C_j (sparse, symmetric positive definite)."""
+        weights = np.repeat(multipliers, self.dims[2])
+        return (self.H + self.C.T @ sp.diags(weights) @ self.C).tocsc()
+
+    def certificate(self, x, q, constant, multipliers, segment_length):
+        """
+        Return the :class:`Certificate` of answer x with multipliers lam (clipped at 0).
+
+        The bound is for the cones at l0' = max(l0, longest segment): no larger than
+        SCOPE's own (a relaxation's optimum is lower), and x is feasible for it.
+        """
+        lam = np.maximum(np.asarray(multipliers, dtype=float), 0.0)
+        lengths = np.linalg.norm(self.segments(x), axis=1)
+        bound = max(segment_length, float(lengths.max()))
+        hessian = self.lagrangian_hessian(lam)
+        try:
+            minimiser = spla.spsolve(hessian, -q)
+        except (RuntimeError, ValueError):
+            return Certificate(self.objective(x, q, constant), float('inf'), np.inf, lam)
+        delta = x - minimiser
+        gap = 0.5 * float(delta @ (hessian @ delta)) + 0.5 * float(
+            lam @ ((bound - lengths) * (bound + lengths)))
+        return Certificate(self.objective(x, q, constant), gap,
+                           float(lengths.max()) / segment_length - 1.0, lam)
+
+
+class ActiveSetNewton:
+    """
+    Newton's method on the KKT system of the binding cones, with an active-set outer loop.
+
+    For an active set A the cones are equalities h_j(x) = (|C_j x|^2 - l0^2) / 2 = 0, and
+    Newton solves
+
+        [ H_lam  J' ] [dx  ]     [ H_lam x + q ]
+        [ J      0  ] [dlam] = - [ h_A(x)      ],     J_j = e_j(x)' C_j
+
+    to a residual of :data:`RESIDUAL`. Then cones that are violated join A and cones with a
+    negative multiplier leave it, until neither happens: the KKT conditions of SCOPE hold.
+
+    Its argument is a :class:`KKTSystem`.
+    """
+
+    def __init__(self, system):
+        self.system = system
+
+    def solve(self, x, q, segment_length, active=None, multipliers=None, deadline=None):
+        """
+        Return ``(x, multipliers, reason)``; reason is None when the KKT conditions hold.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Where to start (the cone-free minimiser, or a previous plan).
+        q : numpy.ndarray
+            The instance's linear term.
+        segment_length : float
+            l0.
+        active : numpy.ndarray of bool, optional
+            The cones to start with as active; the ones x violates by default.
+        multipliers : numpy.ndarray, optional
+            Their multipliers to start from (zero by default).
+        deadline : float, optional
+            ``time.perf_counter()`` value after which it gives up.
+
+        """
+        system = self.system
+        lam = (np.zeros(system.cones) if multipliers is None
+               else np.maximum(np.asarray(multipliers, dtype=float), 0.0))
+        lengths = np.linalg.norm(system.segments(x), axis=1)
+        if active is None:
+            active = lengths > segment_length
+        active = np.asarray(active, dtype=bool).copy()
+        lam[~active] = 0.0
+        x = np.array(x, dtype=float)
+        for _ in range(MAX_CHANGES):
+            if deadline is not None and time.perf_counter() > deadline:
+                return x, lam, 'time_limit'
+            x, lam, converged = self._newton(x, lam, active, q, segment_length)
+            if not converged:
+                return x, lam, 'Newton did not converge on the active cones'
+            lengths = np.linalg.norm(system.segments(x), axis=1)
+            violated = ~active & (lengths > segment_length * (1.0 + FEASIBILITY))
+            negative = active & (lam < 0.0)
+            if not violated.any() and not negative.any():
+                return x, lam, None
+            active |= violated
+            if negative.any():
+                # The most negative first: dropping every negative one at once can cycle.
+                worst = np.flatnonzero(negative)[np.argmin(lam[negative])]
+                active[worst] = False
+                lam[worst] = 0.0
+        return x, lam, 'the active set did not settle'
+
+    def _newton(self, x, lam, active, q, segment_length):
+        system = self.system
+        d = system.dims[2]
+        index = np.flatnonzero(active)
+        rows = (index[:, None] * d + np.arange(d)).ravel()
+        C_active = system.C[rows]
+        for _ in range(MAX_NEWTON):
+            e = (C_active @ x).reshape(len(index), d)
+            hessian = system.lagrangian_hessian(lam)
+            r_x = hessian @ x + q
+            r_c = 0.5 * (np.sum(e * e, axis=1) - segment_length ** 2)
+            residual = max(np.abs(r_x).max(initial=0.0), np.abs(r_c).max(initial=0.0))
+            if residual <= RESIDUAL:
+                return x, lam, True
+            J = sp.csr_matrix((e.ravel(), (np.repeat(np.arange(len(index)), d),
+                                           np.arange(len(index) * d))),
+                              shape=(len(index), len(index) * d)) @ C_active
+            kkt = sp.bmat([[hessian, J.T], [J, None]], format='csc')
+            try:
+                step = spla.spsolve(kkt, -np.concatenate([r_x, r_c]))
+            except (RuntimeError, ValueError):
+                return x, lam, False
+            if not np.all(np.isfinite(step)):
+                return x, lam, False
+            x = x + step[:len(x)]
+            lam[index] = lam[index] + step[len(x):]
+        return x, lam, False
+
+
+class ActiveSet:
+    """
+    The ``active_set`` path: :class:`ActiveSetNewton` from a previous plan or the closed form.
+
+    Warm (``warm`` holds a previous plan's trajectory and multipliers in this instance's frame),
+    Newton starts from the previous active set and multipliers; if that does not settle, or
+    cold, from the cone-free minimiser and the cones it violates.
+
+    Parameters
+    ----------
+    system : KKTSystem
+        The problem's matrices.
+    closed_form : scope_ros.core.closed_form.ClosedForm
+        For the cold start.
+
+    """
+
+    name = 'active_set'
+
+    def __init__(self, system, closed_form):
+        self.system = system
+        self.closed_form = closed_form
+        self.newton = ActiveSetNewton(system)
+
+    def solve(self, instance, options, previous=None, warm=None):
+        """Return the KKT point as a :class:`PathOutcome` (the dispatcher certifies it)."""
+        N, T, d = self.system.dims
+        limit = options.get('time_limit', float('inf'))
+        deadline = time.perf_counter() + limit if np.isfinite(limit) else None
+        q = self.system.linear_term(instance)
+        l0 = instance.segment_length
+        starts = []
+        if warm is not None:
+            trajectory, multipliers = warm
+            starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers))
+        cold = previous if previous is not None else self.closed_form.minimiser(instance)
+        starts.append((cold[1:T - 1].ravel(), None, None))
+        reason = 'no start'
+        for x, active, multipliers in starts:
+            x, lam, reason = self.newton.solve(x, q, l0, active, multipliers, deadline)
+            if reason is None:
+                trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
+                                             instance.target[None]])
+                return PathOutcome(trajectory, Status.OPTIMAL, 'optimal', multipliers=lam)
+            if reason == 'time_limit':
+                return PathOutcome(None, Status.TIME_LIMIT,
+                                   'a solver limit, time_limit, was hit')
+        return PathOutcome(None, Status.NOT_CERTIFIED, reason)
+
+
+def certified(system, newton, instance, outcome, polish=True):
+    """
+    Return ``outcome`` polished by Newton and certified, or refused.
+
+    The answer is optimal only if a dual point bounds its gap by :data:`RELATIVE_GAP` times
+    its objective; a solver's "optimal" alone is not enough. An interior-point answer is off
+    by its tolerance: Newton on the cones that bind or nearly bind takes it to the KKT point
+    (``polish``), and the better certified of the two is kept.
+    """
+    N, T, d = system.dims
+    q = system.linear_term(instance)
+    constant = system.constant(instance)
+    l0 = instance.segment_length
+    x = outcome.trajectory[1:T - 1].ravel()
+    lam = (np.zeros(system.cones) if outcome.multipliers is None
+           else np.maximum(np.asarray(outcome.multipliers, dtype=float), 0.0))
+    certificate = system.certificate(x, q, constant, lam, l0)
+    if polish:
+        lengths = np.linalg.norm(system.segments(x), axis=1)
+        # An interior-point answer gives every cone a small multiplier: the binding ones are
+        # at l0 with a multiplier that is not negligible.
+        active = (lengths > l0) | ((lengths >= l0 * (1.0 - NEAR_ACTIVE))
+                                   & (lam >= 1e-6 * lam.max(initial=0.0)))
+        polished, lam2, reason = newton.solve(x, q, l0, active, np.where(active, lam, 0.0))
+        if reason is None:
+            candidate = system.certificate(polished, q, constant, lam2, l0)
+            if candidate.excess <= FEASIBILITY and candidate.gap < certificate.gap:
+                x, certificate = polished, candidate
+    if not certificate.holds(RELATIVE_GAP):
+        return PathOutcome(None, Status.NOT_CERTIFIED, (
+            f'{outcome.reason}, but not certified: duality gap {certificate.gap:.3e} against '
+            f'objective {certificate.objective:.3e}, segments up to '
+            f'{certificate.excess:.1e} x l0 beyond'), outcome.compiled)
+    trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
+                                 instance.target[None]])
+    return PathOutcome(trajectory, Status.OPTIMAL, 'optimal', outcome.compiled,
+                       gap=certificate.gap, multipliers=certificate.multipliers)

@@ -29,10 +29,11 @@ def reference_scope(start, target, guide, w_smooth, w_guide, segment_length, sol
     smooth = sum(cp.sum_squares(p[t + 1] - p[t]) for t in range(steps - 1))
     guided = sum(cp.sum_squares(p[t][1:-1] - guide[t][1:-1]) for t in range(1, steps - 1))
     problem = cp.Problem(cp.Minimize(w_smooth * smooth + w_guide * guided), constraints)
-    settings = {'tol_gap_abs': 1e-10, 'tol_gap_rel': 1e-10, 'tol_feas': 1e-10}
+    settings = {'CLARABEL': {'tol_gap_abs': 1e-10, 'tol_gap_rel': 1e-10, 'tol_feas': 1e-10},
+                'ECOS': {'abstol': 1e-12, 'reltol': 1e-10, 'feastol': 1e-10, 'max_iters': 200}}
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', UserWarning)
-        problem.solve(solver=solver, **(settings if solver == 'CLARABEL' else {}))
+        problem.solve(solver=solver, **settings.get(solver, {}))
     if problem.status != cp.OPTIMAL:
         return None
     return np.array([v.value for v in p])

@@ -19,6 +19,8 @@ is formed once per size and weights; the KKT system reduces to the Schur complem
 (docs/method.md, section 7).
 """
 
+import time
+
 import numpy as np
 from scipy.linalg import lapack
 import scipy.sparse as sp
@@ -112,7 +114,7 @@ class InextensibleProblem:
         return spla.spsolve(kkt, rhs)[:n].reshape(T - 2, N, d)
 
     def refine(self, trajectory, guide, rest_length, tolerance=SEGMENT_TOLERANCE,
-               max_iterations=MAX_ITERATIONS):
+               max_iterations=MAX_ITERATIONS, deadline=None):
         """
         Drive every segment of a SCOPE trajectory to ``rest_length``; return (trajectory, iters).
 
@@ -128,6 +130,8 @@ class InextensibleProblem:
             Stop when every segment is within this of ``rest_length`` (m).
         max_iterations : int
             Iterations at the most.
+        deadline : float, optional
+            ``time.perf_counter()`` value after which it stops, not converged.
 
         Returns
         -------
@@ -140,14 +144,20 @@ class InextensibleProblem:
         x = trajectory[1:-1].copy()
         converged = False
         iterations = 0
+        best = np.inf
         for iterations in range(max_iterations + 1):
             seg = np.diff(x, axis=1)
             norm = np.linalg.norm(seg, axis=-1)
-            if np.abs(norm - rest_length).max() <= tolerance:
+            worst = float(np.abs(norm - rest_length).max())
+            if worst <= tolerance:
                 converged = True
                 break
-            if iterations == max_iterations:
+            # Stop at the limits, and when the iterates run away (a step that made the worst
+            # segment a thousand times worse than the best yet, or non-finite) rather than go on.
+            if (iterations == max_iterations or not np.isfinite(worst) or worst > 1e3 * best
+                    or (deadline is not None and time.perf_counter() > deadline)):
                 break
+            best = min(best, worst)
             unit = seg / np.maximum(norm, 1e-12)[..., None]
             x = self._step(q, unit, rest_length)
         out = np.concatenate([start[None], x, target[None]])

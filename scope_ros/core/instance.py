@@ -12,6 +12,10 @@ import numpy as np
 from scope_ros.core import shapes
 
 
+MIN_SEGMENT = 1e-9
+"""Shortest rest segment L / (N - 1) planned for (m): below it rounding is the shape."""
+
+
 @dataclasses.dataclass(frozen=True)
 class ScopeInstance:
     """
@@ -117,6 +121,10 @@ def make_instance(dims, start, target, guide=None, segment_length=None, cable_le
     guide = _checked('guide', guide, (T, N, d), dims)
     if cable_length is None:
         cable_length = float(shapes.length(start))
+    if not cable_length / (N - 1) >= MIN_SEGMENT:
+        raise ValueError(f'the cable is {cable_length:.3e} m long: its {N - 1} segments would '
+                         f'be shorter than {MIN_SEGMENT:.0e} m, too short to plan (a degenerate '
+                         'cable)')
     if segment_length is None:
         segment_length = segment_length_bound(start, target, cable_length)
     for name, shape in (('start', start), ('target', target)):

@@ -40,8 +40,11 @@ NEAR_ACTIVE = 1e-4
 """A cone within this relative distance of l0 (and a multiplier not negligible) starts a
 polish as active: an interior-point answer at 1e-10 may be 1e-5 L from the optimum."""
 
-RESIDUAL = 1e-13
-"""Newton stops when the KKT residual is this small (in the cable-scaled frame)."""
+RESIDUAL = 1e-14
+"""Newton stops when the KKT residual, relative to the terms it sums, is this small."""
+
+STALL = 1e-10
+"""... or when it is below this and stopped falling: rounding, not distance, is left."""
 
 MAX_NEWTON = 30
 """Newton steps per active set."""
@@ -216,14 +219,19 @@ class ActiveSetNewton:
         index = np.flatnonzero(active)
         rows = (index[:, None] * d + np.arange(d)).ravel()
         C_active = system.C[rows]
+        best = np.inf
         for _ in range(MAX_NEWTON):
             e = (C_active @ x).reshape(len(index), d)
             hessian = system.lagrangian_hessian(lam)
             r_x = hessian @ x + q
             r_c = 0.5 * (np.sum(e * e, axis=1) - segment_length ** 2)
-            residual = max(np.abs(r_x).max(initial=0.0), np.abs(r_c).max(initial=0.0))
-            if residual <= RESIDUAL:
+            # Residuals relative to the terms they sum: rounding grows with the multipliers.
+            scale = 1.0 + np.abs(q).max() + abs(hessian).max() * np.abs(x).max()
+            residual = max(np.abs(r_x).max(initial=0.0) / scale,
+                           np.abs(r_c).max(initial=0.0) / segment_length ** 2)
+            if residual <= RESIDUAL or (residual <= STALL and residual >= best):
                 return x, lam, True
+            best = min(best, residual)
             J = sp.csr_matrix((e.ravel(), (np.repeat(np.arange(len(index)), d),
                                            np.arange(len(index) * d))),
                               shape=(len(index), len(index) * d)) @ C_active

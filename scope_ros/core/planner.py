@@ -13,7 +13,7 @@ import numpy as np
 from scope_ros.core import guides, shapes
 from scope_ros.core.inextensible import InextensibleProblem, SEGMENT_TOLERANCE
 from scope_ros.core.problem import ScopeProblem
-from scope_ros.core.result import PlanResult, Status
+from scope_ros.core.result import failure, PlanResult, Status
 
 
 def _guide(guide, start, target, num_steps):
@@ -99,9 +99,20 @@ class Planner:
             if refinement is None:
                 refinement = self._refinements[key] = InextensibleProblem(*key)
             rest = first.cable_length / (N - 1)
-            trajectory, iterations, converged = refinement.refine(first.trajectory, guide, rest,
-                                                                  tolerance)
+            deadline = None if time_limit is None else began + float(time_limit)
+            try:
+                trajectory, iterations, converged = refinement.refine(
+                    first.trajectory, guide, rest, tolerance, deadline=deadline)
+            except (np.linalg.LinAlgError, ValueError, RuntimeError) as error:
+                return failure(Status.SOLVER_ERROR, f'the inextensible refinement failed: '
+                               f'{error}', first.cable_length, first.segment_length,
+                               time.perf_counter() - began, f'{first.solve_path}+inextensible')
         worst = float(np.abs(shapes.segment_lengths(trajectory[1:-1]) - rest).max())
+        if deadline is not None and not converged and time.perf_counter() > deadline:
+            return failure(Status.TIME_LIMIT, 'a solver limit, time_limit, was hit in the '
+                           f'inextensible refinement after {iterations} iterations',
+                           first.cable_length, first.segment_length,
+                           time.perf_counter() - began, f'{first.solve_path}+inextensible')
         if converged:
             status, reason = Status.CONVERGED, (
                 f'every segment within {tolerance:.0e} m of its rest length')

@@ -79,6 +79,10 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
                          f"'{start_frame}': send the target in the cable's frame")
     start = shapes.as_shape(start_points, name='current shape')
     target = shapes.as_shape(target_points, name='target shape')
+    if start.shape[1] != target.shape[1]:
+        raise ShapeError(
+            f'the current shape has {start.shape[1]} coordinates per point but the target shape '
+            f'{target.shape[1]}: send both as (x, y) or both as (x, y, z)')
     if dimension == 3:
         start, target = (np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
                          for p in (start, target))
@@ -113,11 +117,19 @@ def _checked_length(start, target, length_tolerance, plane_z, cable_length=None)
                        plane_z=plane_z)
 
 
+NODE_SPACING = 1e-3
+"""An N-point input is taken as the nodes only if no segment is shorter than this times the
+mean: a near-duplicate point would set a gripper's yaw from a tiny segment and stretch the
+others."""
+
+
 def _to_nodes(points, num_points):
     # A shape that already has N nodes is the cable's own nodes (e.g. a shape measured or
     # simulated mid-motion, unevenly spaced): resampling it would move material points along it.
     if len(points) == num_points:
-        return points.copy()
+        lengths = shapes.segment_lengths(points)
+        if lengths.min() >= NODE_SPACING * lengths.mean():
+            return points.copy()
     return shapes.resample(points, num_points)
 
 

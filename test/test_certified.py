@@ -1,0 +1,187 @@
+"""
+SCOPE's certified answers where cones bind, at any position and scale.
+
+Backed by what does not share the package's code: KKT residuals computed here from the
+objective's gradient written out in numpy, and the problem as the paper writes it
+(test/reference.py) solved by a second solver, ECOS.
+"""
+
+from helpers import random_shape
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+from reference import objective, reference_scope
+from scope_ros import core
+from scope_ros.core import guides, shapes
+from scope_ros.sim import tasks
+
+PATHS = ('auto', 'conic')
+
+
+def kkt_residuals(trajectory, guide, w_smooth, w_guide, segment_length, multipliers):
+    """
+    Return SCOPE's KKT residuals at a trajectory with cone multipliers lam (one per cone).
+
+    Cone (t, i): h = (|e|^2 - l0^2) / 2 <= 0 with e = p[t, i+1] - p[t, i]. Returns the largest
+    stationarity residual over the interior steps, the largest segment excess over l0, the
+    largest |lam h| and the smallest multiplier.
+    """
+    T, N, d = trajectory.shape
+    gradient = np.zeros_like(trajectory)
+    steps = np.diff(trajectory, axis=0)
+    gradient[:-1] -= 2.0 * w_smooth * steps
+    gradient[1:] += 2.0 * w_smooth * steps
+    gradient[1:-1, 1:-1] += 2.0 * w_guide * (trajectory[1:-1, 1:-1] - guide[1:-1, 1:-1])
+    lam = np.asarray(multipliers).reshape(T - 2, N - 1)
+    e = np.diff(trajectory[1:-1], axis=1)
+    interior = gradient[1:-1]
+    interior[:, 1:] += lam[..., None] * e
+    interior[:, :-1] -= lam[..., None] * e
+    lengths = np.linalg.norm(e, axis=2)
+    h = 0.5 * (lengths ** 2 - segment_length ** 2)
+    return (float(np.abs(interior).max()), float((lengths - segment_length).max()),
+            float(np.abs(lam * h).max()), float(lam.min()))
+
+
+def active_instance(rng, trial):
+    """Return (start, target, guide, w_guide) whose optimum has binding interior cones."""
+    n, t = int(rng.integers(5, 16)), int(rng.integers(4, 14))
+    dimension = 3 if trial % 4 == 3 else 2
+    start, target = random_shape(rng, n, 0.05), random_shape(rng, n, 0.05)
+    if dimension == 3:
+        start = np.column_stack([start, rng.normal(0.0, 0.01) + np.zeros(n)])
+        target = np.column_stack([target, rng.normal(0.0, 0.01) + np.zeros(n)])
+    guide = (guides.angle if trial % 2 else guides.linear)(start, target, t)
+    # A guide longer than the cable (10-50 %) pulls the interior segments against their cones.
+    guide = guide.mean(axis=1, keepdims=True) + rng.uniform(1.1, 1.5) * (
+        guide - guide.mean(axis=1, keepdims=True))
+    return start, target, guide, float(rng.choice([1.0, 10.0, 100.0]))
+
+
+@pytest.mark.parametrize('path', PATHS)
+def test_answers_with_binding_cones_meet_the_kkt_conditions_and_beat_ecos(path):
+    rng = np.random.default_rng(9)
+    binding = 0
+    for trial in range(12):
+        start, target, guide, w_guide = active_instance(rng, trial)
+        result = core.plan(start, target, len(guide), guide=guide, w_guide=w_guide, path=path)
+        assert result.success, (trial, result.reason)
+        l0, L = result.segment_length, result.cable_length
+        p = result.trajectory
+        value = objective(p, guide, 1.0, w_guide)
+        assert 0.0 <= result.gap <= 1e-9 * value
+        stationarity, excess, complementarity, least = kkt_residuals(
+            p, guide, 1.0, w_guide, l0, result.multipliers)
+        # The gradient's terms are of order w L / N: residuals are at rounding level of them.
+        scale = (1.0 + w_guide + result.multipliers.max()) * L
+        assert stationarity <= 1e-10 * scale, trial
+        assert excess <= 1e-12 * L and least >= 0.0, trial
+        assert complementarity <= 1e-12 * result.multipliers.max() * l0 ** 2 + 1e-300, trial
+        binding += int(np.sum(result.multipliers > 0.0))
+        # ECOS, on the problem as the paper writes it: no better than the certified answer.
+        ecos = reference_scope(start, target, guide, 1.0, w_guide, l0, solver='ECOS')
+        assert ecos is not None, trial
+        assert value <= objective(ecos, guide, 1.0, w_guide) * (1.0 + 1e-7), trial
+        np.testing.assert_allclose(p, ecos, rtol=0, atol=1e-4 * L)
+    assert binding >= 24
+
+
+def base_instance():
+    """Return I -> S with its angle guide stretched: its optimum has binding interior cones."""
+    start, target = tasks.task('I->S', 10)
+    guide = guides.angle(start, target, 8)
+    guide = guide.mean(axis=1, keepdims=True) + 1.3 * (guide - guide.mean(axis=1, keepdims=True))
+    return start, target, guide
+
+
+BASE = base_instance()
+
+
+@pytest.mark.parametrize('path', PATHS)
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(offset=st.tuples(*[st.floats(-1e4, 1e4)] * 2),
+       length=st.floats(1e-3, 10.0))
+def test_position_and_scale_do_not_change_the_answer(path, offset, length):
+    start, target, guide = BASE
+    scale = length / shapes.length(start)
+    reference = core.plan(start, target, len(guide), guide=guide, w_guide=10.0)
+    assert reference.success and np.any(reference.multipliers > 0.0)
+    moved = core.plan(start * scale + offset, target * scale + offset, len(guide),
+                      guide=guide * scale + offset, w_guide=10.0, path=path)
+    assert moved.success, moved.reason
+    expected = reference.trajectory * scale + np.asarray(offset)
+    assert np.abs(moved.trajectory - expected).max() <= 1e-6 * moved.cable_length
+    # The objective is quadratic in positions: it and its gap scale as the length squared.
+    assert moved.gap <= 1e-9 * objective(moved.trajectory, guide * scale + offset, 1.0, 10.0)
+
+
+def test_a_warm_started_answer_equals_the_cold_one():
+    start, target, guide = BASE
+    first = core.plan(start, target, len(guide), guide=guide, w_guide=10.0)
+    moved = target + np.array([0.002, 0.0])                 # the next target, 2 mm away
+    guide2 = guide + np.linspace(0.0, 1.0, len(guide))[:, None, None] * [0.002, 0.0]
+    cold = core.plan(start, moved, len(guide), guide=guide2, w_guide=10.0)
+    warm = core.plan(start, moved, len(guide), guide=guide2, w_guide=10.0, warm_start=first)
+    assert cold.success and warm.success and warm.solve_path == 'active_set'
+    np.testing.assert_allclose(warm.trajectory, cold.trajectory, rtol=0,
+                               atol=1e-12 * cold.cable_length)
+
+
+@pytest.mark.parametrize('offset', (0.0, 100.0, 1e4))
+def test_the_minimal_reproduction_gives_the_optimum(offset):
+    w1, w2, T, l0 = 0.01, 10.0, 4, 0.005
+    start = np.array([[0, 0], [0.005, 0], [0.01, 0]], float)
+    target = start + [0, 0.004]
+    guide = np.linspace(0, 1, T)[:, None, None] * (target - start) + start
+    guide[1:-1, 1] += [0, 0.003]
+    o = np.array([offset, offset])
+    result = core.plan(start + o, target + o, T, guide=guide + o, segment_length=l0,
+                       w_smooth=w1, w_guide=w2)
+    assert result.success
+    value = objective(result.trajectory - o, guide, w1, w2)
+    assert value == pytest.approx(3.6732e-07, rel=1e-4)
+    # And to all its digits: ECOS on the problem as written, at the origin.
+    ecos = reference_scope(start, target, guide, w1, w2, l0, solver='ECOS')
+    assert value == pytest.approx(objective(ecos, guide, w1, w2), rel=1e-6)
+
+
+def test_the_inextensible_refinement_returns_a_status_where_it_used_to_raise():
+    start, _ = tasks.task('I->S')
+    reversed_target = start[::-1].copy()      # the linear guide collapses to a point at T / 2
+    result = core.plan_inextensible(start, reversed_target, 21)
+    assert result.status is not None and result.reason
+    if result.success:
+        rest = result.cable_length / (len(start) - 1)
+        assert np.abs(shapes.segment_lengths(result.trajectory) - rest).max() <= 1e-4
+    far = core.plan_inextensible(start + 1e9, tasks.task('I->S')[1] + 1e9, 20)
+    assert far.reason
+
+
+def test_the_inextensible_refinement_honours_its_time_limit():
+    start, target = tasks.task('I->S')
+    result = core.plan_inextensible(start, target, 20, time_limit=1e-9)
+    assert not result.success and result.status is core.Status.TIME_LIMIT, result.reason
+
+
+def test_a_degenerate_cable_is_refused_with_a_reason():
+    start = np.column_stack([np.linspace(0.0, 1e-9, 5), np.zeros(5)])
+    with pytest.raises(ValueError, match='degenerate'):
+        core.plan(start, start + [0.0, 1e-10], 5)
+
+
+def test_mixed_2d_and_3d_inputs_are_refused():
+    start, target = tasks.task('I->S')
+    with pytest.raises(core.ShapeError, match='3 coordinates per point but the target shape 2'):
+        core.prepare(np.column_stack([start, np.zeros(len(start))]), target, 20, 0.01)
+    with pytest.raises(core.ShapeError, match='2 coordinates per point but the target shape 3'):
+        core.prepare(start, np.column_stack([target, np.full(len(target), 5.0)]), 20, 0.01)
+
+
+def test_an_n_point_input_with_a_near_duplicate_point_is_resampled():
+    start, target = tasks.task('I->S')
+    squeezed = start.copy()
+    squeezed[1] = squeezed[0] + 1e-12 * (squeezed[1] - squeezed[0])
+    prepared = core.prepare(squeezed, target, 20, 0.05)
+    lengths = shapes.segment_lengths(prepared.start)
+    assert lengths.min() > 0.99 * lengths.max()           # evenly spaced: resampled
+    np.testing.assert_array_equal(core.prepare(start, target, 20, 0.01).start, start)

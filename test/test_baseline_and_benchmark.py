@@ -90,7 +90,7 @@ def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances
         active += bool(np.any(lengths[1:-1] > ours.segment_length * (1 - 1e-5)))
         used[ours.solve_path] += 1
     print(f'solve paths used: {dict(used)}; instances with active cones: {active}')
-    assert set(used) == {'closed_form', 'active_set'} and active >= 5
+    assert {'closed_form', 'active_set'} <= set(used) and active >= 5
 
 
 def test_a_forced_shortcut_that_cannot_certify_fails_instead_of_answering():

@@ -52,6 +52,14 @@ MAX_NEWTON = 30
 MAX_CHANGES = 40
 """Active-set changes before giving up (the conic path takes over)."""
 
+COLD_CHANGES = MAX_CHANGES
+"""Active-set changes a cold start may take. Where hundreds of cones bind it takes many, and
+is slower than the interior-point path; but the polish of that path's answer does not always
+settle where the cold start does (tested: I -> S, stretched angle guide, w2 = 10)."""
+
+COLD_SIZE = 900
+"""Largest N x T a cold active-set start is tried at (above it, the conic path directly)."""
+
 
 @dataclasses.dataclass
 class Certificate:
@@ -165,7 +173,8 @@ class ActiveSetNewton:
     def __init__(self, system):
         self.system = system
 
-    def solve(self, x, q, segment_length, active=None, multipliers=None, deadline=None):
+    def solve(self, x, q, segment_length, active=None, multipliers=None, deadline=None,
+              max_changes=MAX_CHANGES):
         """
         Return ``(x, multipliers, reason)``; reason is None when the KKT conditions hold.
 
@@ -183,6 +192,8 @@ class ActiveSetNewton:
             Their multipliers to start from (zero by default).
         deadline : float, optional
             ``time.perf_counter()`` value after which it gives up.
+        max_changes : int
+            Active-set changes before it gives up.
 
         """
         system = self.system
@@ -194,7 +205,7 @@ class ActiveSetNewton:
         active = np.asarray(active, dtype=bool).copy()
         lam[~active] = 0.0
         x = np.array(x, dtype=float)
-        for _ in range(MAX_CHANGES):
+        for _ in range(max_changes):
             if deadline is not None and time.perf_counter() > deadline:
                 return x, lam, 'time_limit'
             x, lam, converged = self._newton(x, lam, active, q, segment_length)
@@ -282,11 +293,13 @@ class ActiveSet:
         if warm is not None:
             trajectory, multipliers = warm
             starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers))
-        cold = previous if previous is not None else self.closed_form.minimiser(instance)
-        starts.append((cold[1:T - 1].ravel(), None, None))
-        reason = 'no start'
+        if N * T <= COLD_SIZE:
+            cold = previous if previous is not None else self.closed_form.minimiser(instance)
+            starts.append((cold[1:T - 1].ravel(), None, None))
+        reason = f'no warm start, and N x T above {COLD_SIZE} for a cold one'
         for x, active, multipliers in starts:
-            x, lam, reason = self.newton.solve(x, q, l0, active, multipliers, deadline)
+            changes = MAX_CHANGES if active is not None else COLD_CHANGES
+            x, lam, reason = self.newton.solve(x, q, l0, active, multipliers, deadline, changes)
             if reason is None:
                 trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
                                              instance.target[None]])

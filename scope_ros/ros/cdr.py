@@ -19,12 +19,24 @@ ENCAPSULATION = b'\x00\x01\x00\x00'
 """CDR, little endian, no options."""
 
 
+def point_dtype(joints):
+    """Return the numpy dtype of a MultiDOFJointTrajectoryPoint with ``joints`` transforms."""
+    return np.dtype([('count', '<u4'), ('pad', '<u4'), ('transforms', '<f8', (joints, 7)),
+                     ('velocities', '<u4'), ('accelerations', '<u4'), ('sec', '<i4'),
+                     ('nanosec', '<u4')])
+
+
 class Writer:
     """Appends CDR fields to a byte buffer, keeping each aligned."""
 
     def __init__(self):
         self._parts = [ENCAPSULATION]
         self._size = 0                       # bytes of data after the encapsulation
+
+    @property
+    def offset(self):
+        """Return the bytes written after the encapsulation (what alignment counts from)."""
+        return self._size
 
     def _align(self, alignment):
         pad = -self._size % alignment
@@ -93,12 +105,126 @@ def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations
     for name in joint_names:
         writer.string(name)
     transforms = np.concatenate([translations, rotations], axis=-1)     # (T, J, 7)
+    times_ns = np.asarray(times_ns, dtype=np.int64)
     writer.uint32(len(transforms))
-    for point, time_ns in zip(transforms, times_ns):
-        writer.uint32(len(point))
-        writer.float64s(point)               # J Transforms of 7 float64: no padding between
-        writer.uint32(0)                     # velocities
-        writer.uint32(0)                     # accelerations
-        writer.int32(time_ns // 1_000_000_000)
-        writer.uint32(time_ns % 1_000_000_000)
+    if len(transforms) == 0:
+        return writer.serialized()
+    joints = transforms.shape[1]
+    # A point is its transforms' count, its J x 7 doubles (8-aligned), two empty sequences
+    # and its time: 56 J + 20 bytes, +4 of padding before the doubles when the count is
+    # 8-aligned. After the first point every count is 8-aligned, so the rest are one array.
+    first = 0
+    if writer.offset % 8:                     # the first count is 4 past an 8-boundary
+        writer.uint32(joints)
+        writer.float64s(transforms[0])
+        for value in (0, 0):
+            writer.uint32(value)
+        writer.int32(times_ns[0] // 1_000_000_000)
+        writer.uint32(times_ns[0] % 1_000_000_000)
+        first = 1
+    points = np.zeros(len(transforms) - first, point_dtype(joints))
+    points['count'] = joints
+    points['transforms'] = transforms[first:]
+    points['sec'] = times_ns[first:] // 1_000_000_000
+    points['nanosec'] = times_ns[first:] % 1_000_000_000
+    writer.raw(points.tobytes(), 8)
     return writer.serialized()
+
+
+class CDRError(ValueError):
+    """Bytes that are not the serialized message they should be."""
+
+
+def _string_at(data, offset):
+    """Return (text, offset after it) of a CDR string at ``offset`` (4-aligned)."""
+    if offset + 4 > len(data):
+        raise CDRError('truncated before a string')
+    size = int.from_bytes(data[offset:offset + 4], 'little')
+    end = offset + 4 + size
+    if size < 1 or end > len(data) or data[end - 1] != 0:
+        raise CDRError(f'a string of {size} bytes does not fit or is not NUL-terminated')
+    return data[offset + 4:end - 1].decode('utf-8'), end
+
+
+def _align(offset, alignment):
+    """Return ``offset`` (counted from the data's start, after the encapsulation) aligned."""
+    return offset + (-(offset - len(ENCAPSULATION)) % alignment)
+
+
+def path(data):
+    """
+    Decode a nav_msgs/Path from its CDR bytes; return (frame_id, pose frame_ids, points (M, 3)).
+
+    Turning the bytes into rclpy objects costs 0.3 ms for 20 poses and seconds for 100,000;
+    read here with numpy, the poses after the first are one strided view when their frames
+    have one length (the usual case: all empty, or all the path's frame), and are read one by
+    one otherwise. The orientations are not read (a shape is its positions).
+
+    Raises
+    ------
+    CDRError
+        If the bytes are not a little-endian CDR Path.
+
+    """
+    data = bytes(data)
+    if data[:2] != ENCAPSULATION[:2]:
+        raise CDRError(f'not little-endian CDR (encapsulation {data[:4].hex()})')
+    offset = len(ENCAPSULATION) + 8                           # the stamp
+    frame_id, offset = _string_at(data, offset)
+    offset = _align(offset, 4)
+    if offset + 4 > len(data):
+        raise CDRError('truncated before the poses')
+    count = int.from_bytes(data[offset:offset + 4], 'little')
+    offset += 4
+    frames, points = [], np.empty((count, 3))
+    k = 0
+    while k < count:
+        own, offset = _string_at(data, _align(offset, 4) + 8)
+        offset = _align(offset, 8)
+        if offset + 56 > len(data):
+            raise CDRError(f'truncated in pose {k}')
+        points[k] = np.frombuffer(data, '<f8', 3, offset)
+        frames.append(own)
+        offset += 56
+        k += 1
+        if k == 1 and count > 1:
+            # Every pose from the second on starts 8-aligned (after the first one's doubles):
+            # with one frame length they follow each other at one stride.
+            uniform = _uniform(data, offset, count - 1, len(own.encode('utf-8')))
+            if uniform is not None:
+                rest_frames, rest_points, offset = uniform
+                frames.extend(rest_frames)
+                points[1:] = rest_points
+                k = count
+    if offset != len(data):
+        # The path's bytes end with its last pose (trailing padding aside).
+        if offset > len(data) or any(data[offset:]):
+            raise CDRError(f'{len(data) - offset} bytes after the last pose')
+    return frame_id, frames, points
+
+
+def path_count(data):
+    """Return how many poses a nav_msgs/Path's CDR bytes hold, reading only its header."""
+    data = bytes(data)
+    _, offset = _string_at(data, len(ENCAPSULATION) + 8)
+    offset = _align(offset, 4)
+    return int.from_bytes(data[offset:offset + 4], 'little')
+
+
+def _uniform(data, offset, count, frame_bytes):
+    """Read ``count`` poses at ``offset`` (8-aligned) whose frames are ``frame_bytes`` long."""
+    head = 12 + frame_bytes + 1                       # stamp, length, frame and its NUL
+    floats = _align(offset + head, 8) - offset
+    stride = floats + 56
+    if offset + count * stride > len(data):
+        return None
+    sizes = np.ndarray((count,), '<u4', data, offset + 8, (stride,))
+    if not np.all(sizes == frame_bytes + 1):
+        return None
+    names = np.ndarray((count, frame_bytes + 1), np.uint8, data, offset + 12, (stride, 1))
+    first = names[0]
+    if not (np.all(names == first) and first[-1] == 0):
+        return None
+    text = bytes(first[:-1]).decode('utf-8')
+    points = np.ndarray((count, 3), '<f8', data, offset + floats, (stride, 8)).copy()
+    return [text] * count, points, offset + count * stride

@@ -6,6 +6,7 @@ Orientations point a frame's x axis along the cable (a tangent or an end segment
 then pitch; in 2D that is a yaw-only quaternion.
 """
 
+import dataclasses
 import math
 
 from builtin_interfaces.msg import Duration, Time
@@ -163,12 +164,40 @@ def check_pose_frames(path, name):
         Naming the first such pose and both frames.
 
     """
-    frame = path.header.frame_id
-    for i, pose in enumerate(path.poses):
-        own = pose.header.frame_id
+    _check_frames(path.header.frame_id, (pose.header.frame_id for pose in path.poses), name)
+
+
+def _check_frames(frame, pose_frames, name):
+    for i, own in enumerate(pose_frames):
         if own and own != frame:
             raise ShapeError(f"{name} pose {i} is in frame '{own}' but the path in '{frame}': "
                              "every pose must be in the path's frame (or leave it empty)")
+
+
+@dataclasses.dataclass(frozen=True)
+class ShapeMessage:
+    """A shape as a message gave it: its frame and its points (M, 3)."""
+
+    frame_id: str
+    points: np.ndarray
+
+
+def shape_from_path_bytes(data, name):
+    """
+    Return the :class:`ShapeMessage` of a nav_msgs/Path's CDR bytes, its pose frames checked.
+
+    Raises
+    ------
+    scope_ros.core.shapes.ShapeError
+        If the bytes are not a Path, or a pose is in another frame (:func:`check_pose_frames`).
+
+    """
+    try:
+        frame_id, pose_frames, points = cdr.path(data)
+    except (cdr.CDRError, UnicodeDecodeError) as error:
+        raise ShapeError(f'{name} cannot be read as a nav_msgs/Path: {error}') from None
+    _check_frames(frame_id, pose_frames, name)
+    return ShapeMessage(frame_id, points)
 
 
 def _xyz(point, plane_z):

@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from scope_ros.core import guides, request, shapes
 from scope_ros.core.shapes import ShapeError
-from scope_ros.ros import interface, messages, runner
+from scope_ros.ros import cdr, interface, messages, runner
 from scope_ros.ros.interface import LATCHED, RELIABLE
 from scope_ros.ros.methods import METHODS, Methods, PLANAR_METHODS
 from scope_ros.ros.parameters import declare, Spec
@@ -112,7 +112,7 @@ class PlannerNode(Node):
         declare(self, PARAMETERS)
         self.solver = solver or Methods()
         self._lock = threading.Lock()
-        self._current = None                 # (Path or PointCloud2, receive time)
+        self._current = None                 # (Path bytes or PointCloud2, receive time)
         self._last_points = None             # the last current shape decoded, (M, 3)
         self._kept_length = None             # L from the first current shape
         self.plan = None
@@ -137,15 +137,16 @@ class PlannerNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, interface.DIAGNOSTICS,
                                                      interface.REQUESTS)
         # Best effort accepts both reliable and best-effort publishers (e.g. a perception
-        # node using sensor QoS); only the latest shape matters.
+        # node using sensor QoS); only the latest shape matters. Paths are taken as their
+        # bytes and read with numpy when planned from (rclpy's objects: 0.3 ms for 20 poses).
         self.create_subscription(Path, interface.CURRENT_SHAPE, self._on_current,
-                                 qos_profile_sensor_data)
+                                 qos_profile_sensor_data, raw=True)
         # A tracker's ordered points; kept as they come, decoded only when planned from.
         self.create_subscription(PointCloud2, interface.CURRENT_SHAPE_CLOUD, self._on_current,
                                  qos_profile_sensor_data)
         # In the plan group: a request solved at once publishes its plan from this callback.
         self.create_subscription(Path, interface.TARGET_SHAPE, self._on_target,
-                                 interface.REQUESTS, callback_group=self._plan_group)
+                                 interface.REQUESTS, callback_group=self._plan_group, raw=True)
         # On the steady clock: with use_sim_time and no /clock yet, ROS time stands still, and
         # the state status is what tells the user so.
         self.create_timer(1.0, self._report_state, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -172,19 +173,20 @@ class PlannerNode(Node):
         """Return the latest current shape's points (M, 3), or None before the first."""
         with self._lock:
             current = self._current
-        return None if current is None else self._points_of(current[0], remember=False)
+        return None if current is None else self._shape_of(current[0], remember=False).points
 
-    def _points_of(self, msg, remember=True):
+    def _shape_of(self, msg, remember=True):
         """
-        Return a current shape's points (M, 3), from a Path or a tracker's PointCloud2.
+        Return a current shape as a ShapeMessage, from a Path's bytes or a tracker's cloud.
 
         A tracker's first point may be either end of the cable: a cloud is turned round when
         its ends are nearer the last shape's other ends, so node 0 stays at the left gripper.
         """
-        if isinstance(msg, Path):
-            messages.check_pose_frames(msg, 'current shape')
-            points = messages.path_to_points(msg)
+        if not isinstance(msg, PointCloud2):
+            shape = messages.shape_from_path_bytes(msg, 'current shape')
+            frame_id, points = shape.frame_id, shape.points
         else:
+            frame_id = msg.header.frame_id
             points = messages.cloud_to_points(msg)
             last = self._last_points
             if last is not None and len(points) > 1:
@@ -196,7 +198,7 @@ class PlannerNode(Node):
                     points = points[::-1].copy()
         if remember:
             self._last_points = points
-        return points
+        return messages.ShapeMessage(frame_id, points)
 
     def destroy_node(self):
         """Stop the solver thread, then destroy the node."""
@@ -209,7 +211,7 @@ class PlannerNode(Node):
         with self._lock:
             self._current = (msg, self.get_clock().now())
 
-    def _on_target(self, msg):
+    def _on_target(self, data):
         received_at = time.perf_counter()
         with self._lock:
             self.requests += 1
@@ -218,7 +220,8 @@ class PlannerNode(Node):
         try:
             self._check_clock()
             self._check_fresh(current)
-            job = self._job(request_id, msg, None if current is None else current[0])
+            target = messages.shape_from_path_bytes(data, 'target shape')
+            job = self._job(request_id, target, None if current is None else current[0])
         except ValueError as error:  # ShapeError included: the request cannot be planned
             self._report(request_id, DiagnosticStatus.ERROR, f'rejected: {error}')
             return
@@ -289,25 +292,23 @@ class PlannerNode(Node):
                     f'the current shape is {age:.2f} s old, beyond max_shape_age {limit:.2f} s: '
                     'is the cable still observed (current_shape published)?')
 
-    def _job(self, request_id, target_msg, current):
+    def _job(self, request_id, target, current):
         """Validate a request against the current shape and snapshot the parameters for it."""
         if current is None:
             raise ShapeError('no current_shape received yet: nothing to plan from')
         dimension = self.param('dimension')
-        messages.check_pose_frames(target_msg, 'target shape')
         method = self.param('method')
         if dimension == 3 and method in PLANAR_METHODS:
             raise ShapeError(f'method {method} is planar: set dimension to 2, or use scope')
-        points = self._points_of(current)
+        shape = self._shape_of(current)
         prepared = request.prepare(
-            points, messages.path_to_points(target_msg),
+            shape.points, target.points,
             self.param('num_points'), self.param('length_tolerance'),
-            self.param('planar_tolerance'), current.header.frame_id,
-            target_msg.header.frame_id, dimension, self._cable_length(points))
+            self.param('planar_tolerance'), shape.frame_id,
+            target.frame_id, dimension, self._cable_length(shape.points))
         settings = Settings.from_values({spec.name: self.param(spec.name)
                                          for spec in PARAMETERS})
-        return Job(request_id, prepared, settings,
-                   target_msg.header.frame_id or current.header.frame_id)
+        return Job(request_id, prepared, settings, target.frame_id or shape.frame_id)
 
     # --- outputs (executor thread, plan group) ------------------------------------------------
 
@@ -421,10 +422,11 @@ class PlannerNode(Node):
             target = np.column_stack([target, np.full(len(target), prepared.plane_z)])
         try:
             self._check_fresh(self._current)        # no replans from a shape gone stale
+            shape = self._shape_of(current)
             replanned = request.prepare(
-                self._points_of(current), target, len(prepared.target),
+                shape.points, target, len(prepared.target),
                 active.settings.length_tolerance, active.settings.planar_tolerance,
-                current.header.frame_id, active.frame_id, prepared.target.shape[1],
+                shape.frame_id, active.frame_id, prepared.target.shape[1],
                 cable_length=prepared.cable_length)
         except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
             self.get_logger().warning(f'no replan: {error}', throttle_duration_sec=1.0)
@@ -545,7 +547,9 @@ class PlannerNode(Node):
 
 
 def _point_count(msg):
-    return len(msg.poses) if isinstance(msg, Path) else msg.width * msg.height
+    if isinstance(msg, PointCloud2):
+        return msg.width * msg.height
+    return cdr.path_count(msg)
 
 
 def main(args=None):

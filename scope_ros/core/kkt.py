@@ -44,7 +44,7 @@ RESIDUAL = 1e-14
 """Newton stops when the KKT residual, relative to the terms it sums, is this small."""
 
 STALL = 1e-10
-"""... or when it is below this and stopped falling: rounding, not distance, is left."""
+"""... or when it is below this and no longer halves: rounding, not distance, is left."""
 
 MAX_NEWTON = 30
 """Newton steps per active set."""
@@ -56,6 +56,9 @@ COLD_CHANGES = MAX_CHANGES
 """Active-set changes a cold start may take. Where hundreds of cones bind it takes many, and
 is slower than the interior-point path; but the polish of that path's answer does not always
 settle where the cold start does (tested: I -> S, stretched angle guide, w2 = 10)."""
+
+COLD_FRACTION = 0.1
+"""Largest share of cones the cone-free minimiser may violate for a cold active-set start."""
 
 COLD_SIZE = 900
 """Largest N x T a cold active-set start is tried at (above it, the conic path directly)."""
@@ -205,6 +208,8 @@ class ActiveSetNewton:
         active = np.asarray(active, dtype=bool).copy()
         lam[~active] = 0.0
         x = np.array(x, dtype=float)
+        dropped = np.zeros_like(active)
+        one_at_a_time = False
         for _ in range(max_changes):
             if deadline is not None and time.perf_counter() > deadline:
                 return x, lam, 'time_limit'
@@ -218,10 +223,16 @@ class ActiveSetNewton:
                 return x, lam, None
             active |= violated
             if negative.any():
-                # The most negative first: dropping every negative one at once can cycle.
-                worst = np.flatnonzero(negative)[np.argmin(lam[negative])]
-                active[worst] = False
-                lam[worst] = 0.0
+                # Every negative one at once (a cold start may hold hundreds too many); if a
+                # dropped cone comes back, one at a time from then on, the most negative first.
+                if one_at_a_time or (violated & dropped).any():
+                    one_at_a_time = True
+                    negative = np.zeros_like(negative)
+                    negative[np.flatnonzero(active & (lam < 0.0))[
+                        np.argmin(lam[active & (lam < 0.0)])]] = True
+                dropped |= negative
+                active &= ~negative
+                lam[negative] = 0.0
         return x, lam, 'the active set did not settle'
 
     def _newton(self, x, lam, active, q, segment_length):
@@ -240,7 +251,9 @@ class ActiveSetNewton:
             scale = 1.0 + np.abs(q).max() + abs(hessian).max() * np.abs(x).max()
             residual = max(np.abs(r_x).max(initial=0.0) / scale,
                            np.abs(r_c).max(initial=0.0) / segment_length ** 2)
-            if residual <= RESIDUAL or (residual <= STALL and residual >= best):
+            # Newton converges quadratically: a step that does not halve the residual near
+            # rounding level has nothing left to gain.
+            if residual <= RESIDUAL or (residual <= STALL and residual > 0.5 * best):
                 return x, lam, True
             best = min(best, residual)
             J = sp.csr_matrix((e.ravel(), (np.repeat(np.arange(len(index)), d),
@@ -293,10 +306,15 @@ class ActiveSet:
         if warm is not None:
             trajectory, multipliers = warm
             starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers))
+        reason = f'no warm start, and N x T above {COLD_SIZE} for a cold one'
         if N * T <= COLD_SIZE:
             cold = previous if previous is not None else self.closed_form.minimiser(instance)
-            starts.append((cold[1:T - 1].ravel(), None, None))
-        reason = f'no warm start, and N x T above {COLD_SIZE} for a cold one'
+            violated = np.linalg.norm(np.diff(cold[1:T - 1], axis=1), axis=2) > l0
+            if violated.mean() <= COLD_FRACTION:
+                starts.append((cold[1:T - 1].ravel(), None, None))
+            else:
+                reason = (f'no warm start, and {100 * violated.mean():.0f} % of the cones bind '
+                          'at the cone-free minimiser: left to the interior-point path')
         for x, active, multipliers in starts:
             changes = MAX_CHANGES if active is not None else COLD_CHANGES
             x, lam, reason = self.newton.solve(x, q, l0, active, multipliers, deadline, changes)

@@ -157,3 +157,18 @@ def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits()
     assert not limited.success and limited.trajectory is None
     assert limited.status is Status.ITERATION_LIMIT
     assert limited.reason == 'a solver limit, max_iter, was hit'
+
+
+def test_the_active_cone_benchmark_measures_certified_answers_beside_clarabel():
+    from scope_ros.tools import active_cones
+    rows = active_cones.run(sizes=((8, 6),), progress=lambda _: None)
+    assert [r['kind'] for r in rows] == ['stretched', 'longer middle']
+    for r in rows:
+        assert r['binding'] > 0 and r['cold_gap'] >= 0.0
+        # Warm and conic answers are certified: they agree with the cold one to rounding;
+        # Clarabel alone and plain cvxpy stop at their tolerances.
+        assert r['warm_error'] <= 1e-12 and r['conic_error'] <= 1e-12
+        assert r['warm_path'] == 'active_set'
+        assert r['plain_error'] < 1e-3 and np.isfinite(r['clarabel_error'])
+    table = active_cones.markdown(rows)
+    assert table.count('\n| ') == len(rows) and '| stretched | 8 x 6 |' in table

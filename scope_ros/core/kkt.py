@@ -49,8 +49,11 @@ STALL = 1e-10
 MAX_NEWTON = 30
 """Newton steps per active set."""
 
-MAX_CHANGES = 40
+MAX_CHANGES = 60
 """Active-set changes before giving up (the conic path takes over)."""
+
+EARLY_STEPS = 2
+"""Newton steps on an active set before it is checked for cones to add or drop."""
 
 COLD_CHANGES = MAX_CHANGES
 """Active-set changes a cold start may take. Where hundreds of cones bind it takes many, and
@@ -210,17 +213,25 @@ class ActiveSetNewton:
         x = np.array(x, dtype=float)
         dropped = np.zeros_like(active)
         one_at_a_time = False
+        settled = False
         for _ in range(max_changes):
             if deadline is not None and time.perf_counter() > deadline:
                 return x, lam, 'time_limit'
-            x, lam, converged = self._newton(x, lam, active, q, segment_length)
-            if not converged:
+            # A few Newton steps per active set until it stops changing (its changes are seen
+            # early, before Newton converges on a set that is still wrong), then to the end.
+            x, lam, converged = self._newton(x, lam, active, q, segment_length,
+                                             MAX_NEWTON if settled else EARLY_STEPS)
+            if settled and not converged:
                 return x, lam, 'Newton did not converge on the active cones'
             lengths = np.linalg.norm(system.segments(x), axis=1)
             violated = ~active & (lengths > segment_length * (1.0 + FEASIBILITY))
             negative = active & (lam < 0.0)
             if not violated.any() and not negative.any():
-                return x, lam, None
+                if converged:
+                    return x, lam, None
+                settled = True
+                continue
+            settled = False
             active |= violated
             if negative.any():
                 # Every negative one at once (a cold start may hold hundreds too many); if a
@@ -235,14 +246,14 @@ class ActiveSetNewton:
                 lam[negative] = 0.0
         return x, lam, 'the active set did not settle'
 
-    def _newton(self, x, lam, active, q, segment_length):
+    def _newton(self, x, lam, active, q, segment_length, steps=MAX_NEWTON):
         system = self.system
         d = system.dims[2]
         index = np.flatnonzero(active)
         rows = (index[:, None] * d + np.arange(d)).ravel()
         C_active = system.C[rows]
         best = np.inf
-        for _ in range(MAX_NEWTON):
+        for _ in range(steps):
             e = (C_active @ x).reshape(len(index), d)
             hessian = system.lagrangian_hessian(lam)
             r_x = hessian @ x + q
@@ -349,8 +360,10 @@ def certified(system, newton, instance, outcome, polish=True):
         lengths = np.linalg.norm(system.segments(x), axis=1)
         # An interior-point answer gives every cone a small multiplier: the binding ones are
         # at l0 with a multiplier that is not negligible.
+        # Complementarity at an interior point: of a cone's slack l0 - |e_j| and its dual
+        # lam_j l0, one is near zero; the cone binds where the dual is the larger.
         active = (lengths > l0) | ((lengths >= l0 * (1.0 - NEAR_ACTIVE))
-                                   & (lam >= 1e-6 * lam.max(initial=0.0)))
+                                   & (lam * l0 > l0 - lengths))
         polished, lam2, reason = newton.solve(x, q, l0, active, np.where(active, lam, 0.0))
         if reason is None:
             candidate = system.certificate(polished, q, constant, lam2, l0)

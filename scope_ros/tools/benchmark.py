@@ -514,6 +514,9 @@ def parse_args(argv):
     parser.add_argument('--ros-latency', action='store_true',
                         help='measure only the ROS latency: the installed planner in its own '
                         'process, 100 sequential targets over DDS, and one N = T = 500 plan')
+    parser.add_argument('--active-cones', action='store_true',
+                        help='measure only SCOPE where its cones bind: N = T = 20, 100 x 100, '
+                        '200 x 100, cold and warm, beside Clarabel and plain cvxpy')
     parser.add_argument('--scaling-point', nargs=3, metavar=('N', 'T', 'PATH'),
                         help=argparse.SUPPRESS)
     return parser.parse_args(argv)
@@ -536,6 +539,16 @@ def main(argv=None):
         write_csv(os.path.join(args.output_dir, 'ros_latency.csv'), rows)
         text = f'Measured on {machine}.\n\n' + latency.markdown(rows, latency.large())
         with open(os.path.join(args.output_dir, 'ros_latency.md'), 'w', encoding='utf-8') as out:
+            out.write(text)
+        print(text)
+        return 0
+    if args.active_cones:
+        from scope_ros.tools import active_cones
+        rows = active_cones.run(progress=progress)
+        write_csv(os.path.join(args.output_dir, 'active_cones.csv'), rows)
+        text = f'Measured on {machine}.\n\n' + active_cones.markdown(rows)
+        with open(os.path.join(args.output_dir, 'active_cones.md'), 'w',
+                  encoding='utf-8') as out:
             out.write(text)
         print(text)
         return 0

@@ -61,10 +61,12 @@ is slower than the interior-point path; but the polish of that path's answer doe
 settle where the cold start does (tested: I -> S, stretched angle guide, w2 = 10)."""
 
 COLD_FRACTION = 0.1
-"""Largest share of cones the cone-free minimiser may violate for a cold active-set start."""
+"""A cold active-set start is tried where the cones the cone-free minimiser violates touch at
+most this share of the nodes, or (up to N x T = COLD_SIZE) are at most this share of the
+cones; otherwise the conic path answers and Newton polishes it."""
 
 COLD_SIZE = 900
-"""Largest N x T a cold active-set start is tried at (above it, the conic path directly)."""
+"""See COLD_FRACTION."""
 
 
 @dataclasses.dataclass
@@ -96,20 +98,55 @@ class Certificate:
                 and self.gap <= relative_gap * max(self.objective, np.finfo(float).tiny))
 
 
-class KKTSystem:
+class Part:
+    """
+    SCOPE's Hessian and cone operator over some of its unknowns (all of them, or some nodes').
+
+    Attributes
+    ----------
+    H : scipy.sparse.csc_matrix
+        The objective's Hessian over these unknowns.
+    C : scipy.sparse.csr_matrix
+        The segment operator of these cones, d rows each.
+    d : int
+        The dimension.
+    cones : int
+        How many cones.
+
+    """
+
+    def __init__(self, H, C, d):
+        self.H, self.C, self.d = H, C, d
+        self.cones = C.shape[0] // d
+
+    def segments(self, x):
+        """Return every cone's segment e_j, (cones, d)."""
+        return (self.C @ x).reshape(self.cones, self.d)
+
+    def lagrangian_hessian(self, multipliers):
+        """Return H + sum_j lam_j C_j'C_j (sparse, symmetric positive definite)."""
+        weights = np.repeat(multipliers, self.d)
+        return (self.H + self.C.T @ sp.diags(weights) @ self.C).tocsc()
+
+
+class KKTSystem(Part):
     """
     SCOPE's objective and cones for one size and weights, as sparse matrices over x.
 
     Its arguments are (N, T, d) as ``dims``, and the weights w1 and w2.
+
+    The objective couples a node only with itself at the next and previous steps, so the nodes
+    that no binding cone touches are decoupled from the rest and sit at the cone-free
+    minimiser: Newton and the certificate work on the touched nodes alone
+    (:meth:`restricted`).
     """
 
     def __init__(self, dims, w_smooth, w_guide, form=None):
         N, T, d = self.dims = dims
         self.form = form or QuadraticForm(dims, w_smooth, w_guide)
         upper = self.form.P
-        self.H = (upper + sp.triu(upper, 1).T).tocsc()
-        self.C = operators.along_cable(N, T - 2, d, sparse_format='csr')
-        self.cones = (T - 2) * (N - 1)
+        super().__init__((upper + sp.triu(upper, 1).T).tocsc(),
+                         operators.along_cable(N, T - 2, d, sparse_format='csr'), d)
         self._w = (w_smooth, w_guide)
 
     def linear_term(self, instance):
@@ -129,35 +166,95 @@ class KKTSystem:
         """Return 0.5 x'Hx + q'x + const."""
         return 0.5 * float(x @ (self.H @ x)) + float(q @ x) + constant
 
-    def segments(self, x):
-        """Return every cone's segment e_j, ((T-2)(N-1), d)."""
-        return (self.C @ x).reshape(self.cones, self.dims[2])
+    def touched(self, active):
+        """Return the nodes (N,) of bool that a cone in ``active`` touches at some step."""
+        N, T, _ = self.dims
+        segments = np.asarray(active).reshape(T - 2, N - 1).any(axis=0)
+        nodes = np.zeros(N, dtype=bool)
+        nodes[:-1] |= segments
+        nodes[1:] |= segments
+        return nodes
 
-    def lagrangian_hessian(self, multipliers):
-        """Return H + sum_j lam_j C_j'C_j (sparse, symmetric positive definite)."""
-        weights = np.repeat(multipliers, self.dims[2])
-        return (self.H + self.C.T @ sp.diags(weights) @ self.C).tocsc()
+    def restricted(self, nodes):
+        """
+        Return the problem on some nodes alone: ``(Part, x_index, cone_index)``.
 
-    def certificate(self, x, q, constant, multipliers, segment_length):
+        ``x_index`` are the unknowns of those nodes (every interior step) in x, ``cone_index``
+        the cones both of whose nodes are among them.
+        """
+        N, T, d = self.dims
+        chosen = np.flatnonzero(nodes)
+        x_index = ((np.arange(T - 2)[:, None, None] * N + chosen[None, :, None]) * d
+                   + np.arange(d)).ravel()
+        inside = np.flatnonzero(np.asarray(nodes)[:-1] & np.asarray(nodes)[1:])
+        cone_index = (np.arange(T - 2)[:, None] * (N - 1) + inside[None, :]).ravel()
+        rows = (cone_index[:, None] * d + np.arange(d)).ravel()
+        part = Part(self.H[x_index][:, x_index].tocsc(), self.C[rows][:, x_index].tocsr(), d)
+        return part, x_index, cone_index
+
+    def certificate(self, x, q, constant, multipliers, segment_length, cone_free):
         """
         Return the :class:`Certificate` of answer x with multipliers lam (clipped at 0).
 
         The bound is for the cones at l0' = max(l0, longest segment): no larger than
-        SCOPE's own (a relaxation's optimum is lower), and x is feasible for it.
+        SCOPE's own (a relaxation's optimum is lower), and x is feasible for it. The
+        Lagrangian's minimiser x(lam) is the cone-free minimiser ``cone_free`` on the nodes
+        that no cone with lam > 0 touches (the Lagrangian separates there), and one sparse
+        solve on the others.
         """
         lam = np.maximum(np.asarray(multipliers, dtype=float), 0.0)
         lengths = np.linalg.norm(self.segments(x), axis=1)
         bound = max(segment_length, float(lengths.max()))
-        hessian = self.lagrangian_hessian(lam)
-        try:
-            minimiser = spla.spsolve(hessian, -q)
-        except (RuntimeError, ValueError):
-            return Certificate(self.objective(x, q, constant), float('inf'), np.inf, lam)
-        delta = x - minimiser
-        gap = 0.5 * float(delta @ (hessian @ delta)) + 0.5 * float(
-            lam @ ((bound - lengths) * (bound + lengths)))
-        return Certificate(self.objective(x, q, constant), gap,
-                           float(lengths.max()) / segment_length - 1.0, lam)
+        objective = self.objective(x, q, constant)
+        delta = x - cone_free
+        nodes = self.touched(lam > 0.0)
+        gap = 0.5 * float(lam @ ((bound - lengths) * (bound + lengths)))
+        if nodes.any():
+            part, x_index, cone_index = self.restricted(nodes)
+            hessian = part.lagrangian_hessian(lam[cone_index])
+            try:
+                delta[x_index] = x[x_index] - spla.spsolve(hessian, -q[x_index])
+            except (RuntimeError, ValueError):
+                return Certificate(objective, float('inf'), np.inf, lam)
+            touched = delta[x_index]
+            gap += 0.5 * float(touched @ (hessian @ touched))
+            delta[x_index] = 0.0
+        gap += 0.5 * float(delta @ (self.H @ delta))
+        return Certificate(objective, gap, float(lengths.max()) / segment_length - 1.0, lam)
+
+
+def touched_newton(system, cone_free, x, q, segment_length, active, multipliers,
+                   deadline=None, max_changes=MAX_CHANGES):
+    """
+    Return ``(x, multipliers, reason)``: :class:`ActiveSetNewton` on the touched nodes alone.
+
+    The nodes no active cone touches are set to the cone-free minimiser ``cone_free``; Newton
+    runs on the others, and where a cone outside them is then violated, its nodes join and
+    Newton runs again.
+    """
+    N, T, _ = system.dims
+    x = np.where(np.repeat(system.touched(active), system.d)[None].repeat(T - 2, 0).ravel(),
+                 x, cone_free)
+    lam = np.where(active, np.maximum(np.nan_to_num(multipliers), 0.0), 0.0)
+    active = np.asarray(active, dtype=bool).copy()
+    for _ in range(N):
+        nodes = system.touched(active)
+        if nodes.any():
+            part, x_index, cone_index = system.restricted(nodes)
+            x_part, lam_part, reason = ActiveSetNewton(part).solve(
+                x[x_index], q[x_index], segment_length, active[cone_index],
+                lam[cone_index], deadline, max_changes)
+            x[x_index] = x_part
+            lam[:] = 0.0
+            lam[cone_index] = lam_part
+            if reason is not None:
+                return x, lam, reason
+        lengths = np.linalg.norm(system.segments(x), axis=1)
+        violated = lengths > segment_length * (1.0 + FEASIBILITY)
+        if not violated.any():
+            return x, lam, None
+        active = (lam > 0.0) | violated
+    return x, lam, 'the touched nodes did not settle'
 
 
 class ActiveSetNewton:
@@ -248,7 +345,7 @@ class ActiveSetNewton:
 
     def _newton(self, x, lam, active, q, segment_length, steps=MAX_NEWTON):
         system = self.system
-        d = system.dims[2]
+        d = system.d
         index = np.flatnonzero(active)
         rows = (index[:, None] * d + np.arange(d)).ravel()
         C_active = system.C[rows]
@@ -304,7 +401,6 @@ class ActiveSet:
     def __init__(self, system, closed_form):
         self.system = system
         self.closed_form = closed_form
-        self.newton = ActiveSetNewton(system)
 
     def solve(self, instance, options, previous=None, warm=None):
         """Return the KKT point as a :class:`PathOutcome` (the dispatcher certifies it)."""
@@ -313,22 +409,27 @@ class ActiveSet:
         deadline = time.perf_counter() + limit if np.isfinite(limit) else None
         q = self.system.linear_term(instance)
         l0 = instance.segment_length
+        cold = previous if previous is not None else self.closed_form.minimiser(instance)
+        cone_free = cold[1:T - 1].ravel()
+        violated = np.linalg.norm(np.diff(cold[1:T - 1], axis=1), axis=2).ravel() > l0
         starts = []
         if warm is not None:
             trajectory, multipliers = warm
-            starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers))
-        reason = f'no warm start, and N x T above {COLD_SIZE} for a cold one'
-        if N * T <= COLD_SIZE:
-            cold = previous if previous is not None else self.closed_form.minimiser(instance)
-            violated = np.linalg.norm(np.diff(cold[1:T - 1], axis=1), axis=2) > l0
-            if violated.mean() <= COLD_FRACTION:
-                starts.append((cold[1:T - 1].ravel(), None, None))
-            else:
-                reason = (f'no warm start, and {100 * violated.mean():.0f} % of the cones bind '
-                          'at the cone-free minimiser: left to the interior-point path')
-        for x, active, multipliers in starts:
-            changes = MAX_CHANGES if active is not None else COLD_CHANGES
-            x, lam, reason = self.newton.solve(x, q, l0, active, multipliers, deadline, changes)
+            starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers,
+                           MAX_CHANGES))
+        # Cold, the active set grows from the cones the cone-free minimiser violates: quick
+        # where they are few or on few nodes (the ends, say), slow where most bind.
+        share = self.system.touched(violated).mean()
+        if share <= COLD_FRACTION or (N * T <= COLD_SIZE and violated.mean() <= COLD_FRACTION):
+            starts.append((cone_free, violated, np.zeros(len(violated)), COLD_CHANGES))
+            reason = 'no start'
+        else:
+            reason = (f'no warm start, and the cone-free minimiser violates '
+                      f'{100 * violated.mean():.0f} % of the cones, on {100 * share:.0f} % of '
+                      'the nodes: left to the interior-point path')
+        for x, active, multipliers, changes in starts:
+            x, lam, reason = touched_newton(self.system, cone_free, x, q, l0, active,
+                                            multipliers, deadline, changes)
             if reason is None:
                 trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
                                              instance.target[None]])
@@ -339,7 +440,7 @@ class ActiveSet:
         return PathOutcome(None, Status.NOT_CERTIFIED, reason)
 
 
-def certified(system, newton, instance, outcome, polish=True):
+def certified(system, instance, outcome, cone_free, polish=True):
     """
     Return ``outcome`` polished by Newton and certified, or refused.
 
@@ -355,7 +456,8 @@ def certified(system, newton, instance, outcome, polish=True):
     x = outcome.trajectory[1:T - 1].ravel()
     lam = (np.zeros(system.cones) if outcome.multipliers is None
            else np.maximum(np.asarray(outcome.multipliers, dtype=float), 0.0))
-    certificate = system.certificate(x, q, constant, lam, l0)
+    cone_free = cone_free[1:T - 1].ravel()
+    certificate = system.certificate(x, q, constant, lam, l0, cone_free)
     if polish:
         lengths = np.linalg.norm(system.segments(x), axis=1)
         # An interior-point answer gives every cone a small multiplier: the binding ones are
@@ -364,9 +466,9 @@ def certified(system, newton, instance, outcome, polish=True):
         # lam_j l0, one is near zero; the cone binds where the dual is the larger.
         active = (lengths > l0) | ((lengths >= l0 * (1.0 - NEAR_ACTIVE))
                                    & (lam * l0 > l0 - lengths))
-        polished, lam2, reason = newton.solve(x, q, l0, active, np.where(active, lam, 0.0))
+        polished, lam2, reason = touched_newton(system, cone_free, x, q, l0, active, lam)
         if reason is None:
-            candidate = system.certificate(polished, q, constant, lam2, l0)
+            candidate = system.certificate(polished, q, constant, lam2, l0, cone_free)
             if candidate.excess <= FEASIBILITY and candidate.gap < certificate.gap:
                 x, certificate = polished, candidate
     if not certificate.holds(RELATIVE_GAP):

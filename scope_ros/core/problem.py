@@ -21,7 +21,7 @@ import numpy as np
 from scope_ros.core.closed_form import ClosedForm
 from scope_ros.core.conic import Conic
 from scope_ros.core.instance import make_instance
-from scope_ros.core.kkt import ActiveSet, ActiveSetNewton, certified, KKTSystem
+from scope_ros.core.kkt import ActiveSet, certified, KKTSystem
 from scope_ros.core.paths import PathOutcome
 from scope_ros.core.result import PlanResult, Status
 
@@ -107,14 +107,13 @@ class ScopeProblem:
         self.dims = (int(num_points), int(num_steps), int(dimension))
         self.w_smooth, self.w_guide = float(w_smooth), float(w_guide)
         self._paths = {'closed_form': ClosedForm(self.dims, self.w_smooth, self.w_guide)}
-        self._system = self._newton = None
+        self._system = None
 
     @property
     def system(self):
         """Return the problem's KKT matrices (built on first use)."""
         if self._system is None:
             self._system = KKTSystem(self.dims, self.w_smooth, self.w_guide)
-            self._newton = ActiveSetNewton(self._system)
         return self._system
 
     @property
@@ -202,7 +201,8 @@ class ScopeProblem:
                          and outcome.trajectory is not None)
             if candidate and name != 'closed_form':
                 # active_set's answer is Newton's fixed point already: no polish.
-                outcome = certified(self.system, self._newton, instance, outcome,
+                cone_free = self._paths['closed_form'].minimiser(instance)
+                outcome = certified(self.system, instance, outcome, cone_free,
                                     polish=name != 'active_set')
             # A solver limit hit is the plan's failure, not a reason to start again.
             if outcome.status is Status.OPTIMAL or outcome.status.limit:

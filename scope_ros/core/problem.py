@@ -174,15 +174,22 @@ class ScopeProblem:
         """
         if path not in SOLVE_PATHS:
             raise ValueError(f'path must be one of {", ".join(SOLVE_PATHS)}; got {path!r}')
+        began = time.perf_counter()
         given = make_instance(self.dims, start, target, guide, segment_length, cable_length)
+        names = AUTO if path == 'auto' else (path,)
+        if names[0] == 'closed_form':
+            # The closed form is a linear map, exact in any frame: tried as given, it spares
+            # the frame's arithmetic on the plans it answers (most of them).
+            outcome = self._paths['closed_form'].solve(given, solver_options)
+            if outcome.status is Status.OPTIMAL or path == 'closed_form':
+                return self._result(outcome, given, None, 'closed_form', False, began)
         # Position and scale must not change the answer: the solvers' tolerances are absolute.
         frame = Frame.of(given)
         instance = frame.instance(given)
         warm = self._warm(warm_start, frame)
-        began = time.perf_counter()
         compiled = False
         outcome, used = None, path
-        for name in (AUTO if path == 'auto' else (path,)):
+        for name in names:
             if name == 'end_cones' and self.dims[0] < 4:
                 outcome = PathOutcome(None, Status.NOT_CERTIFIED, 'end_cones needs N >= 4: '
                                       'its two end pairs of nodes overlap')
@@ -207,10 +214,16 @@ class ScopeProblem:
             # A solver limit hit is the plan's failure, not a reason to start again.
             if outcome.status is Status.OPTIMAL or outcome.status.limit:
                 break
+        return self._result(outcome, given, frame, used, compiled, began)
+
+    def _result(self, outcome, given, frame, used, compiled, began):
+        """Return a path's outcome as a PlanResult in the given frame (``frame``: its own)."""
         success = outcome.status is Status.OPTIMAL
         trajectory = None
+        scale = 1.0 if frame is None else frame.scale
         if success:
-            trajectory = frame.from_local(outcome.trajectory)
+            trajectory = (outcome.trajectory if frame is None
+                          else frame.from_local(outcome.trajectory))
             trajectory[0], trajectory[-1] = given.start, given.target      # exactly as given
         multipliers = outcome.multipliers
         if success and multipliers is None:
@@ -221,7 +234,7 @@ class ScopeProblem:
                           segment_length=given.segment_length, solve_path=used,
                           compiled=compiled,
                           # The objective is quadratic in positions: it scales as L^2.
-                          gap=outcome.gap * frame.scale ** 2 if success else float('nan'),
+                          gap=outcome.gap * scale ** 2 if success else float('nan'),
                           final_error=0.0 if success else float('nan'),
                           multipliers=multipliers if success else None)
 

@@ -39,6 +39,7 @@ docs: build
 	$(SETUP) && install/scope_ros/lib/scope_ros/demo --output-dir output/docs-demo
 	cp output/docs-demo/demo_plan.png docs/demo_plan.png
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --scaling --output-dir docs/benchmark
+	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --active-cones --output-dir docs/benchmark
 
 clean:
 	rm -rf build install log output .pytest_cache

@@ -385,3 +385,23 @@ def test_with_sim_time_and_no_clock_a_target_is_refused_and_the_state_still_come
     assert wait_until(lambda: clock_pub.publish(Clock(clock=Time(sec=100))) or
                       planner.get_clock().now().nanoseconds > 0)
     assert client.send(planner, start, target).level == DiagnosticStatus.OK
+
+
+def test_a_target_near_the_last_one_is_planned_warm_and_equals_the_cold_plan(ros):
+    planner = make_planner(ros, guide='angle', w_guide=10.0)
+    client = Client(ros)
+    start, target = tasks.task('I->S')           # the angle guide at w2 = 10: two cones bind
+    first = client.send(planner, start, target)
+    assert first.level == DiagnosticStatus.OK
+    assert status_values(first)['warm_start'] == 'False'
+    near = target + [0.002, 0.0]
+    second = client.send(planner, None, near)
+    values = status_values(second)
+    assert second.level == DiagnosticStatus.OK and values['warm_start'] == 'True'
+    assert values['solve_path'] == 'active_set'
+    cold = core.plan(start, near, 20, guide='angle', w_guide=10.0)
+    np.testing.assert_allclose(planner.plan.trajectory, cold.trajectory, rtol=0,
+                               atol=1e-12 * cold.cable_length)
+    # A target far from the last one starts cold.
+    far = client.send(planner, None, tasks.task('I->S')[0] + [0.3, 0.0])
+    assert status_values(far)['warm_start'] == 'False'

@@ -40,6 +40,10 @@ from visualization_msgs.msg import MarkerArray
 
 NODE_NAME = interface.PLANNER_NODE
 
+WARM_DISTANCE = 0.1
+"""A target whose nodes are on average within this fraction of L of the last plan's target is
+planned from that plan's active cones and multipliers (``warm_start``)."""
+
 SHUTDOWN_WAIT = 1.0
 """Seconds the node waits for a solve in progress when it is shut down."""
 
@@ -308,7 +312,19 @@ class PlannerNode(Node):
             target.frame_id, dimension, self._cable_length(shape.points))
         settings = Settings.from_values({spec.name: self.param(spec.name)
                                          for spec in PARAMETERS})
-        return Job(request_id, prepared, settings, target.frame_id or shape.frame_id)
+        return Job(request_id, prepared, settings, target.frame_id or shape.frame_id,
+                   warm_start=self._warm_start(prepared))
+
+    def _warm_start(self, prepared):
+        """Return the last plan if this target is close to its target (the active set's start)."""
+        plan = self.plan
+        if plan is None or plan.trajectory is None:
+            return None
+        last = plan.trajectory[-1]
+        if last.shape != prepared.target.shape:
+            return None
+        distance = float(np.linalg.norm(last - prepared.target, axis=1).mean())
+        return plan if distance <= WARM_DISTANCE * prepared.cable_length else None
 
     # --- outputs (executor thread, plan group) ------------------------------------------------
 
@@ -332,7 +348,8 @@ class PlannerNode(Node):
     def _on_planned(self, job, result):
         values = [('solve_time_s', f'{result.solve_time:.6f}'),
                   ('status', result.status.value), ('method', job.settings.method),
-                  ('solve_path', result.solve_path), ('compiled', result.compiled)]
+                  ('solve_path', result.solve_path), ('compiled', result.compiled),
+                  ('warm_start', job.warm_start is not None)]
         if not result.success:
             self._report(job.request_id, DiagnosticStatus.ERROR,
                          f'solver failed: {result.status.value}: {result.reason}', values)

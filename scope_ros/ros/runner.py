@@ -12,7 +12,6 @@ import os
 import re
 import signal
 import sys
-import threading
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -40,9 +39,10 @@ def _exit_now(code):
 
 def run(node_class, args=None):
     """
-    Create ``node_class()``, spin it until Ctrl-C or shutdown; return the exit code.
+    Create ``node_class()``, spin it until Ctrl-C or shutdown; end the process with its code.
 
-    Returns 1, with the reason on one line of stderr, when the node cannot start.
+    The code is 1, with the reason on one line of stderr, when the node cannot start (and is
+    returned when rclpy itself cannot start); 0 otherwise.
     """
     limit_blas_threads()
     # The executor hands a request to the solver thread and the plan back: with Python's
@@ -54,14 +54,15 @@ def run(node_class, args=None):
     except RuntimeError as error:       # rcl's RCLError: a params file it cannot read
         print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
         return 1
-    node, interrupted = None, False
+    node, interrupted, code = None, False, 0
     try:
         try:
             node = node_class()
         except START_ERRORS as error:
             print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
-            return 1
-        rclpy.spin(node)
+            code = 1
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
     finally:
@@ -71,8 +72,8 @@ def run(node_class, args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    if any(t.is_alive() for t in threading.enumerate() if t is not threading.main_thread()):
-        # A solve still running: leave it, rather than wait for it or let the interpreter
-        # tear down under it.
-        _exit_now(0)
-    return 0
+    # Everything is shut down: the process ends here, without the interpreter's teardown. A
+    # solve may still be running (left, rather than waited for), and rclpy's and the DDS
+    # middleware's destructors at interpreter exit have crashed the process (-11, once in a
+    # CI run) after a clean shutdown.
+    _exit_now(code)

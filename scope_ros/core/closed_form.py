@@ -74,8 +74,12 @@ class ClosedForm:
         return trajectory
 
     def solve(self, instance, options, previous=None):
-        """Return the minimiser, certified optimal when it satisfies every cone."""
-        trajectory = self.minimiser(instance)
+        """
+        Return the minimiser, certified optimal when it satisfies every cone.
+
+        ``previous``, if given, is the instance's minimiser already computed.
+        """
+        trajectory = self.minimiser(instance) if previous is None else previous
         status, reason = cone_check(trajectory, instance.segment_length)
         # With every cone inactive, KKT holds with zero multipliers: the minimiser is exact.
         return PathOutcome(trajectory, status, reason, gap=0.0)

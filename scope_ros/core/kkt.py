@@ -55,11 +55,6 @@ MAX_CHANGES = 60
 EARLY_STEPS = 2
 """Newton steps on an active set before it is checked for cones to add or drop."""
 
-COLD_CHANGES = MAX_CHANGES
-"""Active-set changes a cold start may take. Where hundreds of cones bind it takes many, and
-is slower than the interior-point path; but the polish of that path's answer does not always
-settle where the cold start does (tested: I -> S, stretched angle guide, w2 = 10)."""
-
 COLD_FRACTION = 0.1
 """A cold active-set start is tried where the cones the cone-free minimiser violates touch at
 most this share of the nodes, or (up to N x T = COLD_SIZE) are at most this share of the
@@ -233,8 +228,8 @@ def touched_newton(system, cone_free, x, q, segment_length, active, multipliers,
     Newton runs again.
     """
     N, T, _ = system.dims
-    x = np.where(np.repeat(system.touched(active), system.d)[None].repeat(T - 2, 0).ravel(),
-                 x, cone_free)
+    # x is step-major: each step's N nodes of d coordinates.
+    x = np.where(np.tile(np.repeat(system.touched(active), system.d), T - 2), x, cone_free)
     lam = np.where(active, np.maximum(np.nan_to_num(multipliers), 0.0), 0.0)
     active = np.asarray(active, dtype=bool).copy()
     for _ in range(N):
@@ -270,7 +265,7 @@ class ActiveSetNewton:
     to a residual of :data:`RESIDUAL`. Then cones that are violated join A and cones with a
     negative multiplier leave it, until neither happens: the KKT conditions of SCOPE hold.
 
-    Its argument is a :class:`KKTSystem`.
+    Its argument is a :class:`Part` (the whole problem, or the nodes that cones touch).
     """
 
     def __init__(self, system):
@@ -302,9 +297,8 @@ class ActiveSetNewton:
         system = self.system
         lam = (np.zeros(system.cones) if multipliers is None
                else np.maximum(np.asarray(multipliers, dtype=float), 0.0))
-        lengths = np.linalg.norm(system.segments(x), axis=1)
         if active is None:
-            active = lengths > segment_length
+            active = np.linalg.norm(system.segments(x), axis=1) > segment_length
         active = np.asarray(active, dtype=bool).copy()
         lam[~active] = 0.0
         x = np.array(x, dtype=float)
@@ -387,49 +381,44 @@ class ActiveSet:
     Newton starts from the previous active set and multipliers; if that does not settle, or
     cold, from the cone-free minimiser and the cones it violates.
 
-    Parameters
-    ----------
-    system : KKTSystem
-        The problem's matrices.
-    closed_form : scope_ros.core.closed_form.ClosedForm
-        For the cold start.
-
+    Its argument is the problem's :class:`KKTSystem`.
     """
 
     name = 'active_set'
 
-    def __init__(self, system, closed_form):
+    def __init__(self, system):
         self.system = system
-        self.closed_form = closed_form
 
-    def solve(self, instance, options, previous=None, warm=None):
-        """Return the KKT point as a :class:`PathOutcome` (the dispatcher certifies it)."""
+    def solve(self, instance, options, previous, warm=None):
+        """
+        Return the KKT point as a :class:`PathOutcome` (the dispatcher certifies it).
+
+        ``previous`` is the cone-free minimiser (T, N, d) of the instance.
+        """
         N, T, d = self.system.dims
         limit = options.get('time_limit', float('inf'))
         deadline = time.perf_counter() + limit if np.isfinite(limit) else None
         q = self.system.linear_term(instance)
         l0 = instance.segment_length
-        cold = previous if previous is not None else self.closed_form.minimiser(instance)
-        cone_free = cold[1:T - 1].ravel()
-        violated = np.linalg.norm(np.diff(cold[1:T - 1], axis=1), axis=2).ravel() > l0
+        cone_free = previous[1:T - 1].ravel()
+        violated = np.linalg.norm(self.system.segments(cone_free), axis=1) > l0
         starts = []
         if warm is not None:
             trajectory, multipliers = warm
-            starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers,
-                           MAX_CHANGES))
+            starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers))
         # Cold, the active set grows from the cones the cone-free minimiser violates: quick
         # where they are few or on few nodes (the ends, say), slow where most bind.
         share = self.system.touched(violated).mean()
         if share <= COLD_FRACTION or (N * T <= COLD_SIZE and violated.mean() <= COLD_FRACTION):
-            starts.append((cone_free, violated, np.zeros(len(violated)), COLD_CHANGES))
+            starts.append((cone_free, violated, np.zeros(len(violated))))
             reason = 'no start'
         else:
             reason = (f'no warm start, and the cone-free minimiser violates '
                       f'{100 * violated.mean():.0f} % of the cones, on {100 * share:.0f} % of '
                       'the nodes: left to the interior-point path')
-        for x, active, multipliers, changes in starts:
+        for x, active, multipliers in starts:
             x, lam, reason = touched_newton(self.system, cone_free, x, q, l0, active,
-                                            multipliers, deadline, changes)
+                                            multipliers, deadline)
             if reason is None:
                 trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
                                              instance.target[None]])
@@ -447,7 +436,7 @@ def certified(system, instance, outcome, cone_free, polish=True):
     The answer is optimal only if a dual point bounds its gap by :data:`RELATIVE_GAP` times
     its objective; a solver's "optimal" alone is not enough. An interior-point answer is off
     by its tolerance: Newton on the cones that bind or nearly bind takes it to the KKT point
-    (``polish``), and the better certified of the two is kept.
+    (``polish``), which is kept if it certifies; otherwise the answer as it came is certified.
     """
     N, T, d = system.dims
     q = system.linear_term(instance)
@@ -457,20 +446,22 @@ def certified(system, instance, outcome, cone_free, polish=True):
     lam = (np.zeros(system.cones) if outcome.multipliers is None
            else np.maximum(np.asarray(outcome.multipliers, dtype=float), 0.0))
     cone_free = cone_free[1:T - 1].ravel()
-    certificate = system.certificate(x, q, constant, lam, l0, cone_free)
+    certificate = None
     if polish:
         lengths = np.linalg.norm(system.segments(x), axis=1)
-        # An interior-point answer gives every cone a small multiplier: the binding ones are
-        # at l0 with a multiplier that is not negligible.
         # Complementarity at an interior point: of a cone's slack l0 - |e_j| and its dual
         # lam_j l0, one is near zero; the cone binds where the dual is the larger.
         active = (lengths > l0) | ((lengths >= l0 * (1.0 - NEAR_ACTIVE))
                                    & (lam * l0 > l0 - lengths))
-        polished, lam2, reason = touched_newton(system, cone_free, x, q, l0, active, lam)
+        polished, polished_lam, reason = touched_newton(system, cone_free, x, q, l0, active,
+                                                        lam)
         if reason is None:
-            candidate = system.certificate(polished, q, constant, lam2, l0, cone_free)
-            if candidate.excess <= FEASIBILITY and candidate.gap < certificate.gap:
+            candidate = system.certificate(polished, q, constant, polished_lam, l0, cone_free)
+            if candidate.holds(RELATIVE_GAP):
                 x, certificate = polished, candidate
+    if certificate is None:
+        # Not polished, or the polish did not certify: the answer as it came.
+        certificate = system.certificate(x, q, constant, lam, l0, cone_free)
     if not certificate.holds(RELATIVE_GAP):
         return PathOutcome(None, Status.NOT_CERTIFIED, (
             f'{outcome.reason}, but not certified: duality gap {certificate.gap:.3e} against '

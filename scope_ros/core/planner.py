@@ -100,19 +100,19 @@ class Planner:
                 refinement = self._refinements[key] = InextensibleProblem(*key)
             rest = first.cable_length / (N - 1)
             deadline = None if time_limit is None else began + float(time_limit)
+
+            def failed(status, reason):
+                return failure(status, reason, first.cable_length, first.segment_length,
+                               time.perf_counter() - began, f'{first.solve_path}+inextensible')
             try:
                 trajectory, iterations, converged = refinement.refine(
                     first.trajectory, guide, rest, tolerance, deadline=deadline)
             except (np.linalg.LinAlgError, ValueError, RuntimeError) as error:
-                return failure(Status.SOLVER_ERROR, f'the inextensible refinement failed: '
-                               f'{error}', first.cable_length, first.segment_length,
-                               time.perf_counter() - began, f'{first.solve_path}+inextensible')
+                return failed(Status.SOLVER_ERROR, f'the inextensible refinement failed: {error}')
         worst = float(np.abs(shapes.segment_lengths(trajectory[1:-1]) - rest).max())
         if deadline is not None and not converged and time.perf_counter() > deadline:
-            return failure(Status.TIME_LIMIT, 'a solver limit, time_limit, was hit in the '
-                           f'inextensible refinement after {iterations} iterations',
-                           first.cable_length, first.segment_length,
-                           time.perf_counter() - began, f'{first.solve_path}+inextensible')
+            return failed(Status.TIME_LIMIT, 'a solver limit, time_limit, was hit in the '
+                          f'inextensible refinement after {iterations} iterations')
         if converged:
             status, reason = Status.CONVERGED, (
                 f'every segment within {tolerance:.0e} m of its rest length')

@@ -132,7 +132,7 @@ class ScopeProblem:
                 from scope_ros.core.cvxpy_models import Full
                 solver = Full(self.dims, *weights)
             elif name == 'active_set':
-                solver = ActiveSet(self.system, self._paths['closed_form'])
+                solver = ActiveSet(self.system)
             elif name == 'end_cones':
                 from scope_ros.core.cvxpy_models import EndCones
                 solver = EndCones(self.dims, *weights, self._paths['closed_form'])
@@ -177,16 +177,26 @@ class ScopeProblem:
         began = time.perf_counter()
         given = make_instance(self.dims, start, target, guide, segment_length, cable_length)
         names = AUTO if path == 'auto' else (path,)
+        closed_form = self._paths['closed_form']
         if names[0] == 'closed_form':
             # The closed form is a linear map, exact in any frame: tried as given, it spares
             # the frame's arithmetic on the plans it answers (most of them).
-            outcome = self._paths['closed_form'].solve(given, solver_options)
+            outcome = closed_form.solve(given, solver_options)
             if outcome.status is Status.OPTIMAL or path == 'closed_form':
                 return self._result(outcome, given, None, 'closed_form', False, began)
+            names = names[1:]
         # Position and scale must not change the answer: the solvers' tolerances are absolute.
         frame = Frame.of(given)
         instance = frame.instance(given)
         warm = self._warm(warm_start, frame)
+        # The cone-free minimiser in this frame: where the paths start and, on the nodes no
+        # binding cone touches, the answer itself (the certificate's x(0)).
+        cone_free = closed_form.minimiser(instance)
+        if path == 'auto':
+            # Rounding at a large offset can fail the cone check as given but not here.
+            outcome = closed_form.solve(instance, solver_options, cone_free)
+            if outcome.status is Status.OPTIMAL:
+                return self._result(outcome, given, frame, 'closed_form', False, began)
         compiled = False
         outcome, used = None, path
         for name in names:
@@ -194,21 +204,17 @@ class ScopeProblem:
                 outcome = PathOutcome(None, Status.NOT_CERTIFIED, 'end_cones needs N >= 4: '
                                       'its two end pairs of nodes overlap')
                 break
-            if path == 'auto' and name == 'active_set' and not self._worth_newton(outcome):
-                continue
-            previous = outcome.trajectory if outcome is not None else None
             solver = self.path(name)
             if name == 'active_set':
-                outcome = solver.solve(instance, solver_options, previous, warm)
+                outcome = solver.solve(instance, solver_options, cone_free, warm)
             else:
-                outcome = solver.solve(instance, solver_options, previous)
+                outcome = solver.solve(instance, solver_options, cone_free)
             used = name
             compiled |= outcome.compiled
             candidate = (outcome.status in (Status.OPTIMAL, Status.INACCURATE)
                          and outcome.trajectory is not None)
-            if candidate and name != 'closed_form':
+            if candidate:
                 # active_set's answer is Newton's fixed point already: no polish.
-                cone_free = self._paths['closed_form'].minimiser(instance)
                 outcome = certified(self.system, instance, outcome, cone_free,
                                     polish=name != 'active_set')
             # A solver limit hit is the plan's failure, not a reason to start again.
@@ -248,8 +254,3 @@ class ScopeProblem:
                 or np.shape(multipliers) != ((T - 2) * (N - 1),)):
             return None
         return frame.to_local(trajectory), np.asarray(multipliers, dtype=float)
-
-    @staticmethod
-    def _worth_newton(outcome):
-        """Tell whether the closed form's outcome leaves work for active_set (auto)."""
-        return outcome is None or outcome.status is Status.NOT_CERTIFIED

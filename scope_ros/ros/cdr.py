@@ -167,15 +167,7 @@ def path(data):
 
     """
     data = bytes(data)
-    if data[:2] != ENCAPSULATION[:2]:
-        raise CDRError(f'not little-endian CDR (encapsulation {data[:4].hex()})')
-    offset = len(ENCAPSULATION) + 8                           # the stamp
-    frame_id, offset = _string_at(data, offset)
-    offset = _align(offset, 4)
-    if offset + 4 > len(data):
-        raise CDRError('truncated before the poses')
-    count = int.from_bytes(data[offset:offset + 4], 'little')
-    offset += 4
+    frame_id, count, offset = _path_header(data)
     frames, points = [], np.empty((count, 3))
     k = 0
     while k < count:
@@ -205,10 +197,18 @@ def path(data):
 
 def path_count(data):
     """Return how many poses a nav_msgs/Path's CDR bytes hold, reading only its header."""
-    data = bytes(data)
-    _, offset = _string_at(data, len(ENCAPSULATION) + 8)
+    return _path_header(bytes(data))[1]
+
+
+def _path_header(data):
+    """Return (frame_id, pose count, offset of the first pose) of a Path's CDR bytes."""
+    if data[:2] != ENCAPSULATION[:2]:
+        raise CDRError(f'not little-endian CDR (encapsulation {data[:4].hex()})')
+    frame_id, offset = _string_at(data, len(ENCAPSULATION) + 8)     # after the stamp
     offset = _align(offset, 4)
-    return int.from_bytes(data[offset:offset + 4], 'little')
+    if offset + 4 > len(data):
+        raise CDRError('truncated before the poses')
+    return frame_id, int.from_bytes(data[offset:offset + 4], 'little'), offset + 4
 
 
 def _uniform(data, offset, count, frame_bytes):

@@ -152,7 +152,7 @@ def points_to_cloud(points, header):
                        data=data.tobytes())
 
 
-def check_pose_frames(path, name):
+def check_pose_frames(frame, pose_frames, name):
     """
     Refuse a Path with a pose in another frame than its header's (empty: the header's).
 
@@ -164,10 +164,6 @@ def check_pose_frames(path, name):
         Naming the first such pose and both frames.
 
     """
-    _check_frames(path.header.frame_id, (pose.header.frame_id for pose in path.poses), name)
-
-
-def _check_frames(frame, pose_frames, name):
     for i, own in enumerate(pose_frames):
         if own and own != frame:
             raise ShapeError(f"{name} pose {i} is in frame '{own}' but the path in '{frame}': "
@@ -196,7 +192,7 @@ def shape_from_path_bytes(data, name):
         frame_id, pose_frames, points = cdr.path(data)
     except (cdr.CDRError, UnicodeDecodeError) as error:
         raise ShapeError(f'{name} cannot be read as a nav_msgs/Path: {error}') from None
-    _check_frames(frame_id, pose_frames, name)
+    check_pose_frames(frame_id, pose_frames, name)
     return ShapeMessage(frame_id, points)
 
 

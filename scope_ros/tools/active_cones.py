@@ -10,19 +10,19 @@ than the cable over the middle third of its nodes (some bind). At N = T = 20, 10
 - ``conic``: Clarabel on the same problem (the matrices assembled once), then the package's
   Newton polish and certificate;
 - Clarabel alone: the same solve without polish or certificate (what ``conic`` was before);
-- plain cvxpy: the problem written per step and built anew, solved by Clarabel (N = T = 20
-  and 100 x 100 only: at 200 x 100 it takes minutes).
+- plain cvxpy: the problem written per step and built anew, solved by Clarabel at the
+  package's tolerances (the benchmark's ``plain_scope``; N = T = 20 and 100 x 100 only: at
+  200 x 100 it takes minutes).
 
 Accuracy is the largest node distance from the certified optimum, over the cable's length.
 """
-
-import time
 
 import numpy as np
 from scope_ros.core import guides, Planner
 from scope_ros.core.instance import make_instance
 from scope_ros.core.problem import Frame
 from scope_ros.sim import tasks
+from scope_ros.tools.benchmark import plain_scope, timed
 
 SIZES = ((20, 20), (100, 100), (200, 100))
 """(N, T) measured."""
@@ -46,28 +46,9 @@ def instance(kind, num_points, num_steps, shift=0.0):
 
 
 def _timed(call, repeats):
-    call()
-    times, result = [], None
-    for _ in range(repeats):
-        began = time.perf_counter()
-        result = call()
-        times.append(time.perf_counter() - began)
+    """Return (median time of ``repeats`` calls after a warm-up, the last result)."""
+    _, times, result = timed(call, repeats)
     return float(np.median(times)), result
-
-
-def _plain(start, target, guide, w_guide, segment_length):
-    """Solve the problem written per step and built anew with Clarabel (as a user would)."""
-    import cvxpy as cp
-    steps = len(guide)
-    p = [cp.Variable(start.shape) for _ in range(steps)]
-    constraints = [p[0] == start, p[-1] == target]
-    constraints += [cp.norm(p[t][1:] - p[t][:-1], 2, axis=1) <= segment_length
-                    for t in range(1, steps - 1)]
-    smooth = sum(cp.sum_squares(p[t + 1] - p[t]) for t in range(steps - 1))
-    guided = sum(cp.sum_squares(p[t][1:-1] - guide[t][1:-1]) for t in range(1, steps - 1))
-    problem = cp.Problem(cp.Minimize(smooth + w_guide * guided), constraints)
-    problem.solve(solver=cp.CLARABEL)
-    return np.array([v.value for v in p]) if problem.status == cp.OPTIMAL else None
 
 
 def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
@@ -107,8 +88,8 @@ def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
                                    else frame.from_local(raw.trajectory)),
            'plain_s': float('nan'), 'plain_error': float('nan')}
     if plain:
-        plain_s, plain_plan = _timed(
-            lambda: _plain(start2, target2, guide2, w_guide, cold.segment_length), 1)
+        plain_s, plain_plan = _timed(lambda: plain_scope(
+            start2, target2, guide2, num_steps, 1.0, w_guide, cold.segment_length), 1)
         out.update(plain_s=plain_s, plain_error=error(plain_plan))
     return out
 

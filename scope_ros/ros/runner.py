@@ -15,11 +15,14 @@ import sys
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from scope_ros.ros.blas import limit_blas_threads
 
 SWITCH_INTERVAL = 2e-4
 """Seconds a thread runs before another may take the interpreter (Python's default: 5e-3)."""
+
+SHUTDOWN_WAIT = 1.0
+"""Seconds the executor may take to finish a callback when shut down."""
 
 START_ERRORS = (InvalidParameterTypeException, InvalidParameterValueException, ValueError)
 """What a node raises when its parameters cannot be used."""
@@ -54,7 +57,7 @@ def run(node_class, args=None):
     except RuntimeError as error:       # rcl's RCLError: a params file it cannot read
         print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
         return 1
-    node, interrupted, code = None, False, 0
+    node, executor, interrupted, code = None, None, False, 0
     try:
         try:
             node = node_class()
@@ -62,18 +65,25 @@ def run(node_class, args=None):
             print(f'{name}: cannot start: {_one_line(error)}', file=sys.stderr)
             code = 1
         else:
-            rclpy.spin(node)
+            # An executor of our own, shut down below before the context. With rclpy.spin's
+            # global one, a SIGINT guard condition left to the garbage collector after Ctrl-C
+            # crashed the process in its destructor (-11 in about one of ten runs of the
+            # installed tests; faulthandler: rclpy/signals.py, SignalHandlerGuardCondition).
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
     finally:
         if interrupted:
             # A second Ctrl-C while shutting down ends the process there, quietly.
             signal.signal(signal.SIGINT, lambda *_: _exit_now(0))
+        if executor is not None:
+            executor.shutdown(timeout_sec=SHUTDOWN_WAIT)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    # Everything is shut down: the process ends here, without the interpreter's teardown. A
-    # solve may still be running (left, rather than waited for), and rclpy's and the DDS
-    # middleware's destructors at interpreter exit have crashed the process (-11, once in a
-    # CI run) after a clean shutdown.
+    # Everything is shut down: the process ends here, without the interpreter's teardown, so
+    # that a solve still running is left rather than waited for, and no destructor runs
+    # under it.
     _exit_now(code)

@@ -22,9 +22,8 @@ import time
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from scope_ros.core import operators
+from scope_ros.core import banded, operators
 from scope_ros.core.certify import CONE_TOLERANCE
 from scope_ros.core.conic import QuadraticForm
 from scope_ros.core.paths import PathOutcome
@@ -54,6 +53,20 @@ MAX_CHANGES = 60
 
 EARLY_STEPS = 2
 """Newton steps on an active set before it is checked for cones to add or drop."""
+
+REGULARISATION = 1e-9
+"""delta in Newton's regularised KKT system, relative to l0^2 over the Hessian's scale."""
+
+CHORD_RATE = 0.1
+"""A Newton factor is reused while each step cuts the residual at least this much."""
+
+REFINEMENTS = 1
+"""Solves per Newton step: the regularised one, and as many method-of-multipliers corrections
+as this is above 1. One is enough: its error, delta / sigma ~ 1e-9 relative, costs Newton a
+step at most, and a solve is a tenth of a factorisation."""
+
+RESTRICTED_KEPT = 4
+"""Restrictions to some nodes kept (see :meth:`KKTSystem.restricted`)."""
 
 COLD_FRACTION = 0.1
 """A cold active-set start is tried where the cones the cone-free minimiser violates touch at
@@ -97,10 +110,14 @@ class Part:
     """
     SCOPE's Hessian and cone operator over some of its unknowns (all of them, or some nodes').
 
+    The arguments after ``H``, ``C`` and ``d``: ``nodes`` (m), ``steps`` (n), ``first`` and
+    ``step`` (each cone's first node among the m and its step) lay the Newton matrices out as
+    bands (:class:`scope_ros.core.banded.BandedCone`).
+
     Attributes
     ----------
     H : scipy.sparse.csc_matrix
-        The objective's Hessian over these unknowns.
+        The objective's Hessian over these unknowns (step by step: each step's nodes).
     C : scipy.sparse.csr_matrix
         The segment operator of these cones, d rows each.
     d : int
@@ -110,18 +127,36 @@ class Part:
 
     """
 
-    def __init__(self, H, C, d):
+    def __init__(self, H, C, d, nodes, steps, first, step):
         self.H, self.C, self.d = H, C, d
+        # Transposes and norms built once: scipy builds a new matrix for each .T and abs().
+        self.CT = C.T.tocsr()
+        self.h_scale = abs(H).max()
         self.cones = C.shape[0] // d
+        self._layout = (nodes, steps, first, step)
+        self._band = None
 
     def segments(self, x):
         """Return every cone's segment e_j, (cones, d)."""
         return (self.C @ x).reshape(self.cones, self.d)
 
-    def lagrangian_hessian(self, multipliers):
-        """Return H + sum_j lam_j C_j'C_j (sparse, symmetric positive definite)."""
-        weights = np.repeat(multipliers, self.d)
-        return (self.H + self.C.T @ sp.diags(weights) @ self.C).tocsc()
+    def gradient(self, x, q, multipliers):
+        """Return the Lagrangian's gradient H x + q + sum_j lam_j C_j'C_j x."""
+        weighted = np.repeat(multipliers, self.d) * (self.C @ x)
+        return self.H @ x + q + self.CT @ weighted
+
+    def factor(self, alpha, beta=None, e=None):
+        """
+        Return a factor of H + sum_j C_j' (alpha_j I + beta_j e_j e_j') C_j, or None.
+
+        Banded Cholesky where the band fits in :data:`banded.MAX_BAND_BYTES`, sparse LU
+        beyond; None where the matrix is not positive definite.
+        """
+        if self._band is None:
+            self._band = banded.BandedCone(self.H, self.d, *self._layout)
+        if self._band.nbytes <= banded.MAX_BAND_BYTES:
+            return self._band.factor(alpha, beta, e)
+        return banded.sparse_factor(self.H, self.C, self.d, alpha, beta, e)
 
 
 class KKTSystem(Part):
@@ -140,9 +175,15 @@ class KKTSystem(Part):
         N, T, d = self.dims = dims
         self.form = form or QuadraticForm(dims, w_smooth, w_guide)
         upper = self.form.P
+        n = T - 2
         super().__init__((upper + sp.triu(upper, 1).T).tocsc(),
-                         operators.along_cable(N, T - 2, d, sparse_format='csr'), d)
+                         operators.along_cable(N, n, d, sparse_format='csr'), d,
+                         N, n, np.tile(np.arange(N - 1), n), np.repeat(np.arange(n), N - 1))
         self._w = (w_smooth, w_guide)
+        # The Hessian's smallest eigenvalue: an end node's (no guide term), 2 w1 times the
+        # path Laplacian's smallest, 2 - 2 cos(pi / (n + 1)) (docs/method.md, section 4).
+        self._restricted = {}
+        self.mu = 2.0 * w_smooth * (2.0 - 2.0 * np.cos(np.pi / (T - 1)))
 
     def linear_term(self, instance):
         """Return q of the instance (its start, target and guide)."""
@@ -175,16 +216,31 @@ class KKTSystem(Part):
         Return the problem on some nodes alone: ``(Part, x_index, cone_index)``.
 
         ``x_index`` are the unknowns of those nodes (every interior step) in x, ``cone_index``
-        the cones both of whose nodes are among them.
+        the cones both of whose nodes are among them. The last few are kept: a warm start and
+        its certificate, or replans with one active set, ask for the same nodes again, and
+        the band layout is worth keeping with them.
         """
         N, T, d = self.dims
+        nodes = np.asarray(nodes, dtype=bool)
+        key = nodes.tobytes()
+        if key in self._restricted:
+            return self._restricted[key]
+        if nodes.all():
+            everything = (self, np.arange(self.H.shape[0]), np.arange(self.cones))
+            self._restricted[key] = everything
+            return everything
         chosen = np.flatnonzero(nodes)
         x_index = ((np.arange(T - 2)[:, None, None] * N + chosen[None, :, None]) * d
                    + np.arange(d)).ravel()
         inside = np.flatnonzero(np.asarray(nodes)[:-1] & np.asarray(nodes)[1:])
         cone_index = (np.arange(T - 2)[:, None] * (N - 1) + inside[None, :]).ravel()
         rows = (cone_index[:, None] * d + np.arange(d)).ravel()
-        part = Part(self.H[x_index][:, x_index].tocsc(), self.C[rows][:, x_index].tocsr(), d)
+        part = Part(self.H[x_index][:, x_index].tocsc(), self.C[rows][:, x_index].tocsr(), d,
+                    len(chosen), T - 2, np.tile(np.searchsorted(chosen, inside), T - 2),
+                    np.repeat(np.arange(T - 2), len(inside)))
+        if len(self._restricted) >= RESTRICTED_KEPT:
+            self._restricted.pop(next(iter(self._restricted)))
+        self._restricted[key] = (part, x_index, cone_index)
         return part, x_index, cone_index
 
     def certificate(self, x, q, constant, multipliers, segment_length, cone_free):
@@ -201,21 +257,31 @@ class KKTSystem(Part):
         lengths = np.linalg.norm(self.segments(x), axis=1)
         bound = max(segment_length, float(lengths.max()))
         objective = self.objective(x, q, constant)
+        excess = float(lengths.max()) / segment_length - 1.0
+        slack_term = 0.5 * float(lam @ ((bound - lengths) * (bound + lengths)))
+        # delta' H_lam delta = r' H_lam^-1 r with r = H_lam x + q, and H_lam >= mu I: at a
+        # Newton fixed point r is at rounding level and this bound needs no solve.
+        r = self.gradient(x, q, lam)
+        gap = slack_term + 0.5 * float(r @ r) / self.mu
+        certificate = Certificate(objective, gap, excess, lam)
+        if certificate.holds(RELATIVE_GAP):
+            return certificate
         delta = x - cone_free
         nodes = self.touched(lam > 0.0)
-        gap = 0.5 * float(lam @ ((bound - lengths) * (bound + lengths)))
+        gap = slack_term
         if nodes.any():
             part, x_index, cone_index = self.restricted(nodes)
-            hessian = part.lagrangian_hessian(lam[cone_index])
-            try:
-                delta[x_index] = x[x_index] - spla.spsolve(hessian, -q[x_index])
-            except (RuntimeError, ValueError):
+            factor = part.factor(lam[cone_index])
+            if factor is None:
                 return Certificate(objective, float('inf'), np.inf, lam)
+            delta[x_index] = x[x_index] - factor.solve(-q[x_index])
             touched = delta[x_index]
-            gap += 0.5 * float(touched @ (hessian @ touched))
+            gap += 0.5 * float(touched @ part.H @ touched)
+            gap += 0.5 * float(part.segments(touched).ravel() @ (
+                np.repeat(lam[cone_index], self.d) * part.segments(touched).ravel()))
             delta[x_index] = 0.0
         gap += 0.5 * float(delta @ (self.H @ delta))
-        return Certificate(objective, gap, float(lengths.max()) / segment_length - 1.0, lam)
+        return Certificate(objective, gap, excess, lam)
 
 
 def touched_newton(system, cone_free, x, q, segment_length, active, multipliers,
@@ -270,6 +336,7 @@ class ActiveSetNewton:
 
     def __init__(self, system):
         self.system = system
+        self._kept, self._kept_key = None, None
 
     def solve(self, x, q, segment_length, active=None, multipliers=None, deadline=None,
               max_changes=MAX_CHANGES):
@@ -339,38 +406,80 @@ class ActiveSetNewton:
 
     def _newton(self, x, lam, active, q, segment_length, steps=MAX_NEWTON):
         system = self.system
-        d = system.d
         index = np.flatnonzero(active)
-        rows = (index[:, None] * d + np.arange(d)).ravel()
-        C_active = system.C[rows]
+        l0_squared = segment_length ** 2
+        h_scale = system.h_scale
         best = np.inf
+        # The factor of the last call is good for this one if the active set is the same.
+        key = active.tobytes()
+        kept = self._kept if self._kept_key == key else None
+        self._kept_key = key
         for _ in range(steps):
-            e = (C_active @ x).reshape(len(index), d)
-            hessian = system.lagrangian_hessian(lam)
-            r_x = hessian @ x + q
-            r_c = 0.5 * (np.sum(e * e, axis=1) - segment_length ** 2)
+            e = system.segments(x)
+            e_active = e[index]
+            r_x = system.gradient(x, q, lam)
+            r_c = 0.5 * (np.sum(e_active * e_active, axis=1) - l0_squared)
             # Residuals relative to the terms they sum: rounding grows with the multipliers.
-            scale = 1.0 + np.abs(q).max() + abs(hessian).max() * np.abs(x).max()
+            lam_scale = h_scale + 2.0 * np.abs(lam).max(initial=0.0)
+            scale = 1.0 + np.abs(q).max() + lam_scale * np.abs(x).max()
             residual = max(np.abs(r_x).max(initial=0.0) / scale,
-                           np.abs(r_c).max(initial=0.0) / segment_length ** 2)
+                           np.abs(r_c).max(initial=0.0) / l0_squared)
             # Newton converges quadratically: a step that does not halve the residual near
             # rounding level has nothing left to gain.
             if residual <= RESIDUAL or (residual <= STALL and residual > 0.5 * best):
                 return x, lam, True
+            # A factor is kept while the steps it gives shrink the residual tenfold (the
+            # chord method: one solve a step instead of a factorisation).
+            if kept is None or residual > CHORD_RATE * best:
+                kept = self._kept = self._factor(e, index, lam, l0_squared / lam_scale)
+                if kept is None:
+                    self._kept_key = None
+                    return x, lam, False
             best = min(best, residual)
-            J = sp.csr_matrix((e.ravel(), (np.repeat(np.arange(len(index)), d),
-                                           np.arange(len(index) * d))),
-                              shape=(len(index), len(index) * d)) @ C_active
-            kkt = sp.bmat([[hessian, J.T], [J, None]], format='csc')
-            try:
-                step = spla.spsolve(kkt, -np.concatenate([r_x, r_c]))
-            except (RuntimeError, ValueError):
+            dx, dlam = self._step(kept, index, r_x, r_c)
+            if dx is None:
                 return x, lam, False
-            if not np.all(np.isfinite(step)):
-                return x, lam, False
-            x = x + step[:len(x)]
-            lam[index] = lam[index] + step[len(x):]
+            x = x + dx
+            lam[index] = lam[index] + dlam
         return x, lam, False
+
+    def _factor(self, e, index, lam, delta_scale):
+        """
+        Return (factor, e_active, delta) of Newton's regularised KKT matrix, or None.
+
+        The KKT matrix [H_lam J'; J 0] is indefinite; with J'J / delta added to H_lam it is
+        SPD and banded (docs/method.md, section 14). Negative multipliers (cones about to
+        leave) enter it as zero, so that it stays positive definite.
+        """
+        delta = REGULARISATION * delta_scale
+        beta = np.zeros(self.system.cones)
+        beta[index] = 1.0 / delta
+        factor = self.system.factor(np.maximum(lam, 0.0), beta, e)
+        return None if factor is None else (factor, e[index].copy(), delta)
+
+    def _step(self, kept, index, r_x, r_c):
+        """
+        Return Newton's step (dx, dlam) on the active cones from a factor, or (None, None).
+
+        The regularised system's step, refined once by the method of multipliers, is exact to
+        about (delta / sigma)^2, sigma the smallest eigenvalue of J H_lam^-1 J'. J is the
+        factor's (a chord step when the factor is older than x).
+        """
+        system = self.system
+        factor, e_active, delta = kept
+        weights = np.zeros((system.cones, system.d))
+
+        def transpose(v):          # J' v
+            weights[index] = v[:, None] * e_active
+            return system.CT @ weights.ravel()
+
+        dlam = np.zeros(len(index))
+        for _ in range(REFINEMENTS):
+            dx = factor.solve(-r_x - transpose(r_c / delta + dlam))
+            dlam = dlam + (np.sum(e_active * system.segments(dx)[index], axis=1) + r_c) / delta
+        if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dlam))):
+            return None, None
+        return dx, dlam
 
 
 class ActiveSet:

@@ -15,7 +15,7 @@ from scope_ros import core
 from scope_ros.core import guides, shapes
 from scope_ros.sim import tasks
 
-PATHS = ('auto', 'conic')
+PATHS = ('auto', 'interior', 'conic')
 
 
 def kkt_residuals(trajectory, guide, w_smooth, w_guide, segment_length, multipliers):
@@ -84,6 +84,90 @@ def test_answers_with_binding_cones_meet_the_kkt_conditions_and_beat_ecos(path):
         assert value <= objective(ecos, guide, 1.0, w_guide) * (1.0 + 1e-7), trial
         np.testing.assert_allclose(p, ecos, rtol=0, atol=1e-4 * L)
     assert binding >= 24
+
+
+def dense_newton_matrix(N, T, d, w_smooth, w_guide, alpha, beta, e):
+    """Return H + sum_j C_j' (alpha_j I + beta_j e_j e_j') C_j, written out entry by entry."""
+    n = T - 2
+    size = n * N * d
+    index = lambda t, i, k: (t * N + i) * d + k           # noqa: E731 (step by step)
+    K = np.zeros((size, size))
+    for i in range(N):
+        guided = w_guide if 0 < i < N - 1 else 0.0
+        for t in range(n):
+            for k in range(d):
+                a = index(t, i, k)
+                K[a, a] += 2.0 * (2.0 * w_smooth + guided)
+                if t + 1 < n:
+                    K[a, index(t + 1, i, k)] = K[index(t + 1, i, k), a] = -2.0 * w_smooth
+    for t in range(n):
+        for i in range(N - 1):
+            j = t * (N - 1) + i
+            block = alpha[j] * np.eye(d) + beta[j] * np.outer(e[j], e[j])
+            C = np.zeros((d, size))
+            for k in range(d):
+                C[k, index(t, i + 1, k)], C[k, index(t, i, k)] = 1.0, -1.0
+            K += C.T @ block @ C
+    return K
+
+
+# Node by node (T - 2 < N), step by step (T - 2 > N), and the smallest problem.
+@pytest.mark.parametrize('dims', ((6, 7, 2), (5, 6, 3), (4, 9, 2), (3, 8, 3), (3, 3, 2)))
+def test_the_banded_newton_matrix_solves_as_the_matrix_written_out(dims):
+    N, T, d = dims
+    rng = np.random.default_rng(N)
+    system = core.ScopeProblem(N, T, d, 1.5, 7.0).system
+    cones = (T - 2) * (N - 1)
+    alpha, beta = rng.uniform(0.0, 5.0, cones), rng.uniform(0.0, 1e3, cones)
+    e = rng.normal(size=(cones, d))
+    rhs = rng.normal(size=(T - 2) * N * d)
+    K = dense_newton_matrix(N, T, d, 1.5, 7.0, alpha, beta, e)
+    expected = np.linalg.solve(K, rhs)
+    solved = system.factor(alpha, beta, e).solve(rhs)
+    assert np.abs(solved - expected).max() <= 1e-10 * np.abs(expected).max()
+    # The Lagrangian's Hessian alone (the certificate's): beta = 0.
+    expected = np.linalg.solve(dense_newton_matrix(N, T, d, 1.5, 7.0, alpha, 0 * beta, e), rhs)
+    assert np.abs(system.factor(alpha).solve(rhs) - expected).max() <= (
+        1e-10 * np.abs(expected).max())
+    # On some nodes alone: the written-out matrix's rows and columns of those nodes.
+    nodes = np.ones(N, dtype=bool)
+    nodes[1] = False
+    part, x_index, cone_index = system.restricted(nodes)
+    inside = np.zeros(cones, dtype=bool)
+    inside[cone_index] = True
+    K = dense_newton_matrix(N, T, d, 1.5, 7.0, np.where(inside, alpha, 0.0),
+                            np.where(inside, beta, 0.0), e)[np.ix_(x_index, x_index)]
+    expected = np.linalg.solve(K, rhs[x_index])
+    solved = part.factor(alpha[cone_index], beta[cone_index], e[cone_index]).solve(rhs[x_index])
+    assert np.abs(solved - expected).max() <= 1e-10 * np.abs(expected).max()
+
+
+def test_the_certificate_bounds_the_distance_of_a_perturbed_answer_from_the_optimum():
+    # f(x) - f* >= 0 is known for x off the optimum; the gap must be at least that.
+    from scope_ros.core.instance import make_instance
+    start, target, guide = BASE
+    T, N, d = guide.shape
+    problem = core.ScopeProblem(N, T, d, 1.0, 10.0)
+    best = problem.solve(start, target, guide, path='interior')
+    assert best.success and np.any(best.multipliers > 0.0)
+    instance = make_instance(problem.dims, start, target, guide)
+    system = problem.system
+    q, constant = system.linear_term(instance), system.constant(instance)
+    optimum = best.trajectory[1:-1].ravel()
+    cone_free = problem.path('closed_form').minimiser(instance)[1:-1].ravel()
+    rng = np.random.default_rng(3)
+    for size in (1e-8, 1e-6, 1e-4):
+        # Shrunk towards each shape's centroid: still feasible, no longer optimal.
+        noise = rng.uniform(-1.0, 1.0, size=(T - 2, N, d)) * size * best.segment_length
+        shapes_ = best.trajectory[1:-1] + noise
+        centre = shapes_.mean(axis=1, keepdims=True)
+        x = (centre + (1.0 - 4.0 * size) * (shapes_ - centre)).ravel()
+        certificate = system.certificate(x, q, constant, best.multipliers,
+                                         instance.segment_length, cone_free)
+        rise = system.objective(x, q, constant) - system.objective(optimum, q, constant)
+        assert certificate.excess <= 0.0 and rise > 0.0
+        # The rise is a difference of two objectives: rounding at 1e-12 of them.
+        assert certificate.gap >= rise - 1e-12 * certificate.objective, size
 
 
 def base_instance():

@@ -129,7 +129,7 @@ def test_an_infeasible_guide_activates_the_cones_and_the_solution_respects_them(
     guide = shapes.linear_interpolation(start, target, 10)
     guide[1:-1] *= 1.6            # stretched far beyond the cable's length
     result = core.plan(start, target, 10, guide=guide, w_smooth=1.0, w_guide=10.0)
-    assert result.success and result.solve_path in ('active_set', 'conic')
+    assert result.success and result.solve_path in ('active_set', 'interior', 'conic')
     unconstrained = unconstrained_minimiser(start, target, guide, 1.0, 10.0)
     l0 = result.segment_length
     assert shapes.segment_lengths(unconstrained).max() > 1.2 * l0   # the cones must bind

@@ -94,7 +94,7 @@ def test_a_solver_time_limit_hit_is_a_failure_and_nothing_is_published(ros):
     status = client.send(planner, None, target)
     assert status.level == DiagnosticStatus.OK
     # The same request, solved: it needs Clarabel (the closed form does not certify).
-    assert status_values(status)['solve_path'] in ('active_set', 'conic')
+    assert status_values(status)['solve_path'] in ('active_set', 'interior', 'conic')
 
 
 def test_parameter_changes_apply_to_the_next_plan_and_compile_once(ros):

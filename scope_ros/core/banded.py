@@ -10,9 +10,10 @@ where H is the objective's Hessian, C_j takes x to segment j (node i+1 minus nod
 and e_j is a d-vector. H couples a node only with itself at the steps before and after, and a
 cone couples two neighbouring nodes at one step. Ordered node by node (node a, step t,
 coordinate k at (a n + t) d + k, n interior steps), K is banded with half-bandwidth n d + d - 1
-whatever the weights: the symbolic analysis is the ordering alone, fixed per (N, T, d), and the
-factorisation is LAPACK's dpbtrf (docs/method.md, section 14). At N = 200, T = 100 that is
-about 80 ms, a third of a sparse LDL' of the same matrix on this machine.
+whatever the weights; ordered step by step, N d. The smaller is taken: the symbolic analysis
+is the ordering alone, fixed per (N, T, d), and the factorisation is LAPACK's dpbtrf
+(docs/method.md, section 14). At N = 200, T = 100 that is about 80 ms, a third of a sparse
+LDL' of the same matrix on this machine.
 """
 
 import numpy as np
@@ -50,9 +51,11 @@ class BandedCone:
     def __init__(self, H, d, nodes, steps, first, step):
         self.m, self.n, self.d = nodes, steps, d
         size = self.size = nodes * steps * d
-        self.kd = steps * d + d - 1 if len(first) else d
-        # order[node-major index] = step-major index.
+        self.kd, node_major = half_bandwidth(d, nodes, steps, len(first) > 0)
         a, t, k = np.meshgrid(np.arange(nodes), np.arange(steps), np.arange(d), indexing='ij')
+        if not node_major:
+            a, t, k = (np.moveaxis(v, 1, 0) for v in (a, t, k))
+        # order[band index] = step-major index (the identity when the band is step by step).
         self.order = ((t * nodes + a) * d + k).ravel()
         self.inverse = np.empty_like(self.order)
         self.inverse[self.order] = np.arange(size)
@@ -63,20 +66,19 @@ class BandedCone:
         # Each cone's upper-left block (node a), lower-right (node a + 1) and off-diagonal
         # block, as flat positions in the band (row - col, col); positions are distinct within
         # each group, so a group is added with one fancy-indexed +=.
-        u = (np.asarray(first) * steps + np.asarray(step)) * d
-        v = u + steps * d
+        first, step = np.asarray(first), np.asarray(step)
+        if node_major:
+            u, apart = (first * steps + step) * d, steps * d
+        else:
+            u, apart = (step * nodes + first) * d, d
+        v = u + apart
         pq = [(p, q) for p in range(d) for q in range(d)]
         low = [(p, q) for p, q in pq if p >= q]
         self._low = low
         self._pq = pq
         self._diag_u = np.stack([(p - q) * size + u + q for p, q in low], axis=1)
         self._diag_v = np.stack([(p - q) * size + v + q for p, q in low], axis=1)
-        self._off = np.stack([(steps * d + p - q) * size + u + q for p, q in pq], axis=1)
-
-    @property
-    def nbytes(self):
-        """Return the band's size in bytes."""
-        return 8 * (self.kd + 1) * self.size
+        self._off = np.stack([(apart + p - q) * size + u + q for p, q in pq], axis=1)
 
     def factor(self, alpha, beta=None, e=None):
         """
@@ -106,6 +108,18 @@ class BandedCone:
         if info != 0:
             return None
         return Factor(factor, self.order, self.inverse)
+
+
+def half_bandwidth(d, nodes, steps, cones=True):
+    """
+    Return (half-bandwidth, node_major) of the Newton matrices over ``nodes`` x ``steps``.
+
+    Numbered node by node, the steps of a node are d apart and a cone's nodes n d; step by
+    step, a cone's nodes are d apart and the steps m d. The smaller band is taken.
+    """
+    by_node = max(d, steps * d + d - 1) if cones else d
+    by_step = max(nodes * d if steps > 1 else 0, 2 * d - 1 if cones else d - 1)
+    return (by_node, True) if by_node <= by_step else (by_step, False)
 
 
 class Factor:

@@ -136,6 +136,13 @@ class Part:
         self._layout = (nodes, steps, first, step)
         self._band = None
 
+    @property
+    def band_bytes(self):
+        """Return the size (bytes) of the band of the Newton matrices."""
+        nodes, steps, first, _ = self._layout
+        kd, _ = banded.half_bandwidth(self.d, nodes, steps, len(first) > 0)
+        return 8 * (kd + 1) * nodes * steps * self.d
+
     def segments(self, x):
         """Return every cone's segment e_j, (cones, d)."""
         return (self.C @ x).reshape(self.cones, self.d)
@@ -152,9 +159,9 @@ class Part:
         Banded Cholesky where the band fits in :data:`banded.MAX_BAND_BYTES`, sparse LU
         beyond; None where the matrix is not positive definite.
         """
-        if self._band is None:
-            self._band = banded.BandedCone(self.H, self.d, *self._layout)
-        if self._band.nbytes <= banded.MAX_BAND_BYTES:
+        if self.band_bytes <= banded.MAX_BAND_BYTES:
+            if self._band is None:
+                self._band = banded.BandedCone(self.H, self.d, *self._layout)
             return self._band.factor(alpha, beta, e)
         return banded.sparse_factor(self.H, self.C, self.d, alpha, beta, e)
 

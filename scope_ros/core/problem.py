@@ -21,11 +21,12 @@ import numpy as np
 from scope_ros.core.closed_form import ClosedForm
 from scope_ros.core.conic import Conic
 from scope_ros.core.instance import make_instance
+from scope_ros.core.interior import Interior
 from scope_ros.core.kkt import ActiveSet, certified, KKTSystem
 from scope_ros.core.paths import PathOutcome
 from scope_ros.core.result import PlanResult, Status
 
-SOLVE_PATHS = ('auto', 'closed_form', 'active_set', 'end_cones', 'conic', 'full')
+SOLVE_PATHS = ('auto', 'closed_form', 'active_set', 'interior', 'end_cones', 'conic', 'full')
 """
 How :meth:`ScopeProblem.solve` may reach the optimum.
 
@@ -34,16 +35,18 @@ objective, KKT with zero multipliers). ``'end_cones'``: the problem with only th
 segments' cones, exact when its solution satisfies every cone (it is a relaxation).
 ``'active_set'``: Newton on the KKT system of the binding cones, from a previous plan's
 active set and multipliers (``warm_start``) or from the closed form.
+``'interior'``: a primal-dual interior-point method on the banded Newton system
+(:mod:`scope_ros.core.interior`), then Newton's polish.
 ``'conic'``: the whole problem, assembled once as Clarabel's matrices. ``'full'``: the whole
 problem as the compiled cvxpy model, the reference. ``'auto'`` tries closed_form, active_set,
-then conic, and returns the first certified answer. Every path solves in a frame centred on
-the start shape and scaled by the cable's length, and every answer but the closed form's is
-certified by a dual point (:func:`scope_ros.core.kkt.certified`). cvxpy's DPP compilation
-stores a tensor of size (variables x parameters), 40 GiB at N = 200, T = 100, which is why
-the fallback does not go through cvxpy.
+interior, then conic, and returns the first certified answer. Every path solves in a frame
+centred on the start shape and scaled by the cable's length, and every answer but the closed
+form's is certified by a dual point (:func:`scope_ros.core.kkt.certified`). cvxpy's DPP
+compilation stores a tensor of size (variables x parameters), 40 GiB at N = 200, T = 100,
+which is why the fallback does not go through cvxpy.
 """
 
-AUTO = ('closed_form', 'active_set', 'conic')
+AUTO = ('closed_form', 'active_set', 'interior', 'conic')
 """The paths ``auto`` tries, in order."""
 
 
@@ -133,6 +136,8 @@ class ScopeProblem:
                 solver = Full(self.dims, *weights)
             elif name == 'active_set':
                 solver = ActiveSet(self.system)
+            elif name == 'interior':
+                solver = Interior(self.system)
             elif name == 'end_cones':
                 from scope_ros.core.cvxpy_models import EndCones
                 solver = EndCones(self.dims, *weights, self._paths['closed_form'])

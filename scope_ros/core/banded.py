@@ -49,7 +49,7 @@ class BandedCone:
     """
 
     def __init__(self, H, d, nodes, steps, first, step):
-        self.m, self.n, self.d = nodes, steps, d
+        self._d = d
         size = self.size = nodes * steps * d
         self.kd, node_major = half_bandwidth(d, nodes, steps, len(first) > 0)
         a, t, k = np.meshgrid(np.arange(nodes), np.arange(steps), np.arange(d), indexing='ij')
@@ -89,19 +89,12 @@ class BandedCone:
         band = np.zeros((self.kd + 1, self.size))
         flat = band.reshape(-1)
         flat[self._h_index] = self._h_value
-        alpha = np.asarray(alpha, dtype=float)
-        if beta is None:
-            block = {(p, q): alpha if p == q else None for p, q in self._pq}
-        else:
-            block = {(p, q): (alpha * (p == q) + beta * e[:, p] * e[:, q])
-                     for p, q in self._pq}
+        blocks = cone_blocks(alpha, beta, e, self._d)
         for column, (p, q) in enumerate(self._low):
-            if block[p, q] is not None:
-                flat[self._diag_u[:, column]] += block[p, q]
-                flat[self._diag_v[:, column]] += block[p, q]
+            flat[self._diag_u[:, column]] += blocks[:, p, q]
+            flat[self._diag_v[:, column]] += blocks[:, p, q]
         for column, (p, q) in enumerate(self._pq):
-            if block[p, q] is not None:
-                flat[self._off[:, column]] -= block[p, q]
+            flat[self._off[:, column]] -= blocks[:, p, q]
         if not np.all(np.isfinite(band[0])):
             return None
         factor, info = lapack.dpbtrf(band, lower=1, overwrite_ab=1)
@@ -136,15 +129,22 @@ class Factor:
         return solution[self._inverse]
 
 
-def sparse_factor(H, C, d, alpha, beta=None, e=None):
-    """Return :meth:`BandedCone.factor`'s matrix factorised by sparse LU (for large bands)."""
-    cones = C.shape[0] // d
-    blocks = np.zeros((cones, d, d))
-    blocks[:, np.arange(d), np.arange(d)] = np.asarray(alpha, dtype=float)[:, None]
+def cone_blocks(alpha, beta, e, d):
+    """Return each cone's d x d block alpha_j I + beta_j e_j e_j' (beta None: alpha_j I)."""
+    alpha = np.asarray(alpha, dtype=float)
+    blocks = np.zeros((len(alpha), d, d))
     if beta is not None:
         blocks += beta[:, None, None] * e[:, :, None] * e[:, None, :]
+    blocks[:, np.arange(d), np.arange(d)] += alpha[:, None]
+    return blocks
+
+
+def sparse_factor(H, C, d, alpha, beta=None, e=None):
+    """Return :meth:`BandedCone.factor`'s matrix factorised by sparse LU (for large bands)."""
+    blocks = cone_blocks(alpha, beta, e, d)
     if not np.all(np.isfinite(blocks)):
         return None
+    cones = len(blocks)
     diagonal = sp.bsr_matrix((blocks, np.arange(cones), np.arange(cones + 1)),
                              shape=(cones * d, cones * d))
     matrix = (H + C.T @ diagonal @ C).tocsc()

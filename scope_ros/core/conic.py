@@ -132,8 +132,7 @@ class Conic:
         # An inaccurate answer is still a candidate: the dispatcher's certificate decides.
         if status not in (Status.OPTIMAL, Status.INACCURATE):
             return PathOutcome(None, status, reason, compiled)
-        interior = np.asarray(solution.x).reshape(T - 2, N, d)
-        trajectory = np.concatenate([instance.start[None], interior, instance.target[None]])
+        trajectory = instance.trajectory(np.asarray(solution.x))
         # Cone j's dual is (z0, z1..zd) with |z1..zd| <= z0; at |e_j| = l0 it is lam_j (l0, e_j)
         # for the multiplier lam_j of (|e_j|^2 - l0^2) / 2 <= 0 (docs/method.md, section 13).
         z0 = np.asarray(solution.z)[self._l0_rows]

@@ -88,9 +88,7 @@ class Full:
         trajectory = None
         # An inaccurate answer is still a candidate: the dispatcher's certificate decides.
         if status in (Status.OPTIMAL, Status.INACCURATE) and self.interior.value is not None:
-            trajectory = np.concatenate([instance.start[None],
-                                         self.interior.value.reshape(T - 2, N, d),
-                                         instance.target[None]])
+            trajectory = instance.trajectory(self.interior.value)
             # The multiplier of |e_j| <= l0 is lam_j l0 for lam_j of (|e_j|^2 - l0^2) / 2.
             dual = self.problem.constraints[0].dual_value
             multipliers = (None if dual is None

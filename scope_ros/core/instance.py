@@ -46,6 +46,12 @@ class ScopeInstance:
         T, N, d = self.guide.shape
         return N, T, d
 
+    def trajectory(self, interior):
+        """Return start, the interior steps x and target as one array, shape (T, N, d)."""
+        N, T, d = self.shape
+        return np.concatenate([self.start[None], np.reshape(interior, (T - 2, N, d)),
+                               self.target[None]])
+
 
 def segment_length_bound(start, target, cable_length=None):
     """

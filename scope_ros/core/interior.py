@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from scope_ros.core import banded
+from scope_ros.core import banded, paths
 from scope_ros.core.paths import PathOutcome
 from scope_ros.core.result import Status
 
@@ -49,15 +49,19 @@ class Interior:
         self.system = system
 
     def solve(self, instance, options, previous=None):
-        """Return the path's answer (trajectory and multipliers) as a :class:`PathOutcome`."""
+        """
+        Return the path's answer (trajectory and multipliers) as a :class:`PathOutcome`.
+
+        ``previous`` (the cone-free minimiser the dispatcher passes every path) is not used:
+        the method starts strictly feasible instead.
+        """
         system = self.system
         N, T, d = system.dims
         if system.band_bytes > banded.MAX_BAND_BYTES:
             return PathOutcome(None, Status.NOT_CERTIFIED, (
                 f'the banded Newton matrix would take {system.band_bytes / 2 ** 20:.0f} MiB '
                 f'(more than {banded.MAX_BAND_BYTES / 2 ** 20:.0f}): left to Clarabel'))
-        limit = options.get('time_limit', float('inf'))
-        deadline = time.perf_counter() + limit if np.isfinite(limit) else None
+        deadline = paths.deadline(options)
         q = system.linear_term(instance)
         l0 = instance.segment_length
         l0_squared = l0 * l0
@@ -80,10 +84,8 @@ class Interior:
                     and np.abs(r_p).max() <= TOLERANCE * l0_squared
                     # lam is in the Hessian's units (it weighs C_j'C_j beside H).
                     and mu <= TOLERANCE * l0_squared * (system.h_scale + lam.max())):
-                trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
-                                             instance.target[None]])
-                self.iterations = iteration
-                return PathOutcome(trajectory, Status.OPTIMAL, 'optimal', multipliers=lam)
+                return PathOutcome(instance.trajectory(x), Status.OPTIMAL, 'optimal',
+                                   multipliers=lam)
             factor = system.factor(lam, lam / s, e)
             if factor is None:
                 return PathOutcome(None, Status.NOT_CONVERGED, 'the interior-point Newton '

@@ -23,7 +23,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from scope_ros.core import banded, operators
+from scope_ros.core import banded, operators, paths
 from scope_ros.core.certify import CONE_TOLERANCE
 from scope_ros.core.conic import QuadraticForm
 from scope_ros.core.paths import PathOutcome
@@ -59,11 +59,6 @@ REGULARISATION = 1e-9
 
 CHORD_RATE = 0.1
 """A Newton factor is reused while each step cuts the residual at least this much."""
-
-REFINEMENTS = 1
-"""Solves per Newton step: the regularised one, and as many method-of-multipliers corrections
-as this is above 1. One is enough: its error, delta / sigma ~ 1e-9 relative, costs Newton a
-step at most, and a solve is a tenth of a factorisation."""
 
 RESTRICTED_KEPT = 4
 """Restrictions to some nodes kept (see :meth:`KKTSystem.restricted`)."""
@@ -187,9 +182,9 @@ class KKTSystem(Part):
                          operators.along_cable(N, n, d, sparse_format='csr'), d,
                          N, n, np.tile(np.arange(N - 1), n), np.repeat(np.arange(n), N - 1))
         self._w = (w_smooth, w_guide)
+        self._restricted = {}
         # The Hessian's smallest eigenvalue: an end node's (no guide term), 2 w1 times the
         # path Laplacian's smallest, 2 - 2 cos(pi / (n + 1)) (docs/method.md, section 4).
-        self._restricted = {}
         self.mu = 2.0 * w_smooth * (2.0 - 2.0 * np.cos(np.pi / (T - 1)))
 
     def linear_term(self, instance):
@@ -283,9 +278,10 @@ class KKTSystem(Part):
                 return Certificate(objective, float('inf'), np.inf, lam)
             delta[x_index] = x[x_index] - factor.solve(-q[x_index])
             touched = delta[x_index]
-            gap += 0.5 * float(touched @ part.H @ touched)
-            gap += 0.5 * float(part.segments(touched).ravel() @ (
-                np.repeat(lam[cone_index], self.d) * part.segments(touched).ravel()))
+            # delta' H_lam delta = delta' H delta + sum_j lam_j |C_j delta|^2.
+            segments = part.segments(touched)
+            gap += 0.5 * float(touched @ (part.H @ touched))
+            gap += 0.5 * float(lam[cone_index] @ np.sum(segments * segments, axis=1))
             delta[x_index] = 0.0
         gap += 0.5 * float(delta @ (self.H @ delta))
         return Certificate(objective, gap, excess, lam)
@@ -468,22 +464,17 @@ class ActiveSetNewton:
         """
         Return Newton's step (dx, dlam) on the active cones from a factor, or (None, None).
 
-        The regularised system's step, refined once by the method of multipliers, is exact to
-        about (delta / sigma)^2, sigma the smallest eigenvalue of J H_lam^-1 J'. J is the
-        factor's (a chord step when the factor is older than x).
+        The regularised system's step is exact to about delta / sigma ~ 1e-9 relative, sigma
+        the smallest eigenvalue of J H_lam^-1 J': that costs Newton a step at most, less than
+        a method-of-multipliers correction would (a solve, each step). J is the factor's (a
+        chord step when the factor is older than x).
         """
         system = self.system
         factor, e_active, delta = kept
         weights = np.zeros((system.cones, system.d))
-
-        def transpose(v):          # J' v
-            weights[index] = v[:, None] * e_active
-            return system.CT @ weights.ravel()
-
-        dlam = np.zeros(len(index))
-        for _ in range(REFINEMENTS):
-            dx = factor.solve(-r_x - transpose(r_c / delta + dlam))
-            dlam = dlam + (np.sum(e_active * system.segments(dx)[index], axis=1) + r_c) / delta
+        weights[index] = (r_c / delta)[:, None] * e_active            # J' r_c / delta
+        dx = factor.solve(-r_x - system.CT @ weights.ravel())
+        dlam = (np.sum(e_active * system.segments(dx)[index], axis=1) + r_c) / delta
         if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dlam))):
             return None, None
         return dx, dlam
@@ -512,8 +503,7 @@ class ActiveSet:
         ``previous`` is the cone-free minimiser (T, N, d) of the instance.
         """
         N, T, d = self.system.dims
-        limit = options.get('time_limit', float('inf'))
-        deadline = time.perf_counter() + limit if np.isfinite(limit) else None
+        deadline = paths.deadline(options)
         q = self.system.linear_term(instance)
         l0 = instance.segment_length
         cone_free = previous[1:T - 1].ravel()
@@ -536,9 +526,8 @@ class ActiveSet:
             x, lam, reason = touched_newton(self.system, cone_free, x, q, l0, active,
                                             multipliers, deadline)
             if reason is None:
-                trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
-                                             instance.target[None]])
-                return PathOutcome(trajectory, Status.OPTIMAL, 'optimal', multipliers=lam)
+                return PathOutcome(instance.trajectory(x), Status.OPTIMAL, 'optimal',
+                                   multipliers=lam)
             if reason == 'time_limit':
                 return PathOutcome(None, Status.TIME_LIMIT,
                                    'a solver limit, time_limit, was hit')
@@ -583,7 +572,5 @@ def certified(system, instance, outcome, cone_free, polish=True):
             f'{outcome.reason}, but not certified: duality gap {certificate.gap:.3e} against '
             f'objective {certificate.objective:.3e}, segments up to '
             f'{certificate.excess:.1e} x l0 beyond'), outcome.compiled)
-    trajectory = np.concatenate([instance.start[None], x.reshape(T - 2, N, d),
-                                 instance.target[None]])
-    return PathOutcome(trajectory, Status.OPTIMAL, 'optimal', outcome.compiled,
+    return PathOutcome(instance.trajectory(x), Status.OPTIMAL, 'optimal', outcome.compiled,
                        gap=certificate.gap, multipliers=certificate.multipliers)

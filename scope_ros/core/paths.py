@@ -1,6 +1,9 @@
 """What a solve path returns to the dispatcher (:class:`scope_ros.core.problem.ScopeProblem`)."""
 
 import dataclasses
+import time
+
+import numpy as np
 
 from scope_ros.core.result import Status
 
@@ -33,3 +36,9 @@ class PathOutcome:
     compiled: bool = False
     gap: float = float('nan')
     multipliers: object = None
+
+
+def deadline(options):
+    """Return the ``time.perf_counter()`` value of ``options['time_limit']``, or None."""
+    limit = options.get('time_limit', float('inf'))
+    return time.perf_counter() + limit if np.isfinite(limit) else None

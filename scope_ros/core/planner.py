@@ -161,7 +161,9 @@ def plan(start, target, num_steps, guide='linear', w_smooth=1.0, w_guide=0.1,
         its binding cones and multipliers (the node passes its last plan on replans); a plan
         of another size is ignored.
     time_limit : float, optional
-        Seconds the conic solver may take; hitting it is a failure (``Status.TIME_LIMIT``).
+        Seconds the solve may take (Clarabel's own limit; the package's Newton and
+        interior-point methods check it between iterations); hitting it is a failure
+        (``Status.TIME_LIMIT``).
     path : str
         One of :data:`scope_ros.core.problem.SOLVE_PATHS` (``'auto'``: the exact shortcuts,
         then the conic problem).

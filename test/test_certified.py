@@ -241,6 +241,27 @@ def test_the_inextensible_refinement_returns_a_status_where_it_used_to_raise():
     assert far.reason
 
 
+def test_the_inextensible_refinement_does_not_run_away_where_it_used_to_diverge():
+    # A reversal with the angle guide at T = 21: the plain iteration went from 3.6e-4 m at
+    # iteration 10 to 7.5e-2 m. With the line search every iterate's squared length errors
+    # are below the worst of the ten before it, hence below SCOPE's plan's.
+    from scope_ros.core import inextensible
+    start, _ = tasks.task('I->S')
+    target = start[::-1].copy()
+    guide = guides.angle(start, target, 21)
+    first = core.plan(start, target, 21, guide=guide)
+    rest = shapes.length(start) / (len(start) - 1)
+    problem = inextensible.InextensibleProblem((len(start), 21, 2), 1.0, 0.1)
+
+    def squared_errors(trajectory):
+        return float(np.sum((shapes.segment_lengths(trajectory[1:-1]) - rest) ** 2))
+    initial = squared_errors(first.trajectory)
+    for iterations in (10, 30, 60):
+        refined, _, _ = problem.refine(first.trajectory, guide, rest,
+                                       max_iterations=iterations)
+        assert squared_errors(refined) < initial, iterations
+
+
 def test_the_inextensible_refinement_honours_its_time_limit():
     start, target = tasks.task('I->S')
     result = core.plan_inextensible(start, target, 20, time_limit=1e-9)

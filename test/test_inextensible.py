@@ -25,7 +25,7 @@ def test_the_refinement_makes_every_segment_its_length(name):
           f'{1e3 * result.max_length_error:.3f} mm, {result.solve_path}')
 
 
-def test_the_banded_schur_step_equals_the_sparse_kkt_step(monkeypatch):
+def test_the_banded_schur_step_equals_the_conjugate_gradient_step(monkeypatch):
     start, target = tasks.task('U->QSW', 12)
     dense = core.Planner().plan_inextensible(start, target, 9)
     monkeypatch.setattr(inextensible, 'BAND_LIMIT', 0)

@@ -15,16 +15,16 @@ with start and target hard: an equality-constrained convex QP. At a fixed point 
 parallel to ``e`` and every segment is exactly l_s long (so the cone ``|e| <= l0`` holds too).
 The QP's Hessian is SCOPE's, block-diagonal per node and coordinate along time, so its inverse
 is formed once per size and weights; the KKT system reduces to the Schur complement
-``C H^-1 C^T``, block-tridiagonal along the cable, factorised once per iteration
+``C H^-1 C^T``, block-tridiagonal along the cable, factorised once per iteration, or (where
+its band would not fit) solved by preconditioned conjugate gradients. A non-monotone line
+search on the segments' length errors keeps the iteration from running away
 (docs/method.md, section 7).
 """
 
 import time
 
 import numpy as np
-from scipy.linalg import lapack
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+from scipy.linalg import lapack, solve_banded
 
 from scope_ros.core.conic import QuadraticForm
 from scope_ros.core.operators import path_laplacian
@@ -35,8 +35,21 @@ SEGMENT_TOLERANCE = 1e-5
 MAX_ITERATIONS = 60
 """Iterations at the most; a refinement that has not converged then is a failure."""
 
+NONMONOTONE = 10
+"""Iterates whose worst length error a step must beat (the non-monotone line search)."""
+
+MAX_HALVINGS = 30
+"""Halvings of a step before the refinement stops, not converged (no step improves)."""
+
 BAND_LIMIT = 25_000_000
-"""Largest band (entries) of the Schur complement factorised as a band (else the sparse KKT)."""
+"""Largest band (entries) of the Schur complement factorised as a band (else conjugate
+gradients: 200 MB, where the band would take 2 GB, at N = T = 500)."""
+
+CG_TOLERANCE = 1e-12
+"""Conjugate gradients stop at this residual relative to the right-hand side's."""
+
+CG_MAX_ITERATIONS = 5000
+"""Conjugate-gradient iterations before a step is a failure (about 200 at N = T = 500)."""
 
 
 class InextensibleProblem:
@@ -51,27 +64,35 @@ class InextensibleProblem:
         N, T, d = self.shape = dims
         self.form = QuadraticForm(dims, w_smooth, w_guide)
         n = T - 2
-        laplacian = path_laplacian(n)
-        guided = np.linalg.inv(2.0 * (w_smooth * laplacian + w_guide * np.eye(n)))
-        unguided = np.linalg.inv(2.0 * w_smooth * laplacian)
-        self._inverse = np.stack([unguided] + [guided] * (N - 2) + [unguided])  # (N, n, n)
         m = n * (N - 1)
         self._dense = m * 2 * n <= BAND_LIMIT
+        # H_i = 2 (w1 Lap + w2_i I): the guided nodes' and the two end nodes', tridiagonal.
+        self._tridiagonal = [_tridiagonal(n, w_smooth, weight) for weight in (w_guide, 0.0)]
         if self._dense:
+            laplacian = path_laplacian(n)
+            guided = np.linalg.inv(2.0 * (w_smooth * laplacian + w_guide * np.eye(n)))
+            unguided = np.linalg.inv(2.0 * w_smooth * laplacian)
+            self._inverse = np.stack([unguided] + [guided] * (N - 2) + [unguided])  # (N, n, n)
             self._band_index = _schur_band_index(N - 1, n)
         else:
-            self._hessian = (self.form.P + sp.triu(self.form.P, k=1).T).tocsc()
+            # The conjugate-gradient step's preconditioner: the diagonal of each H_i^-1.
+            self._inverse_diagonal = [np.diag(np.linalg.inv(_dense(band)))
+                                      for band in self._tridiagonal]
 
     def _solve_h(self, v):
         """Return H^-1 v for v of shape (T-2, N, d): one small product per node."""
         return np.einsum('its,sik->tik', self._inverse, v)
 
-    def _step(self, q, unit, rest):
-        """Solve the linearised QP for directions ``unit`` (T-2, N-1, d); return x (T-2, N, d)."""
+    def _step(self, q, unit, rest, deadline=None):
+        """
+        Solve the linearised QP for directions ``unit`` (T-2, N-1, d); return x (T-2, N, d).
+
+        None where the deadline passed during the solve (conjugate gradients only).
+        """
         N, T, d = self.shape
         minus_f = -q.reshape(T - 2, N, d)
         if not self._dense:
-            return self._step_sparse(minus_f, unit, rest)
+            return self._step_cg(minus_f, unit, rest, deadline)
         y = self._solve_h(minus_f)
         residual = np.einsum('tjk,tjk->tj', unit, np.diff(y, axis=1)) - rest   # (T-2, N-1)
         inv = self._inverse
@@ -98,20 +119,73 @@ class InextensibleProblem:
         c_t_lam[:, 1:] += weighted
         return self._solve_h(minus_f - c_t_lam)
 
-    def _step_sparse(self, minus_f, unit, rest):
-        N, T, d = self.shape
-        m, n = (T - 2) * (N - 1), (T - 2) * N * d
-        t, j = np.divmod(np.arange(m), N - 1)
-        first = (t * N + j) * d
-        columns = np.concatenate([first[:, None] + np.arange(d),
-                                  first[:, None] + d + np.arange(d)], axis=1)
-        rows = np.repeat(np.arange(m), 2 * d)
-        flat_unit = unit.reshape(m, d)
-        values = np.concatenate([-flat_unit, flat_unit], axis=1).ravel()
-        C = sp.csc_matrix((values, (rows, columns.ravel())), shape=(m, n))
-        kkt = sp.bmat([[self._hessian, C.T], [C, None]], format='csc')
-        rhs = np.concatenate([minus_f.ravel(), np.full(m, rest)])
-        return spla.spsolve(kkt, rhs)[:n].reshape(T - 2, N, d)
+    def _tridiagonal_solve(self, v):
+        """Return H^-1 v for v of shape (T-2, N, d) by the tridiagonal H_i (no dense inverse)."""
+        n, N, d = v.shape
+        guided, unguided = self._tridiagonal
+        out = np.empty_like(v)
+        out[:, 1:-1] = solve_banded((1, 1), guided, v[:, 1:-1].reshape(n, -1)).reshape(
+            n, N - 2, d)
+        ends = [0, N - 1]
+        out[:, ends] = solve_banded((1, 1), unguided, v[:, ends].reshape(n, -1)).reshape(n, 2, d)
+        return out
+
+    def _step_cg(self, minus_f, unit, rest, deadline=None):
+        """
+        Return the linearised QP's step by preconditioned conjugate gradients on S lambda = b.
+
+        Memory O(N T d) where the Schur band would not fit: S = C H^-1 C' is applied, never
+        formed (H^-1 by tridiagonal solves), and preconditioned by its entries at equal steps,
+        one tridiagonal system along the cable per step (docs/method.md, section 7).
+        """
+        n, N, d = minus_f.shape
+
+        def c_t(lam):                                   # C' lambda
+            weighted = unit * lam[..., None]
+            out = np.zeros((n, N, d))
+            out[:, :-1] -= weighted
+            out[:, 1:] += weighted
+            return out
+
+        def c(y):                                       # C y
+            return np.einsum('tjk,tjk->tj', unit, np.diff(y, axis=1))
+
+        y = self._tridiagonal_solve(minus_f)
+        b = c(y) - rest
+        guided, unguided = self._inverse_diagonal
+        h = np.empty((n, N))
+        h[:, 1:-1] = guided[:, None]
+        h[:, [0, N - 1]] = unguided[:, None]
+        band = np.zeros((3, n, N - 1))
+        band[1] = h[:, :-1] + h[:, 1:]
+        off = -h[:, 1:-1] * np.einsum('tjk,tjk->tj', unit[:, :-1], unit[:, 1:])
+        band[0, :, 1:], band[2, :, :-1] = off, off
+        band = band.reshape(3, -1)
+
+        def precondition(r):
+            return solve_banded((1, 1), band, r.ravel()).reshape(n, N - 1)
+
+        lam = np.zeros((n, N - 1))
+        r = b.copy()
+        z = precondition(r)
+        p = z.copy()
+        rz = float(np.sum(r * z))
+        target = CG_TOLERANCE * float(np.sqrt(np.sum(b * b)))
+        for _ in range(CG_MAX_ITERATIONS):
+            if float(np.sqrt(np.sum(r * r))) <= target:
+                return self._tridiagonal_solve(minus_f - c_t(lam))
+            if deadline is not None and time.perf_counter() > deadline:
+                return None
+            s_p = c(self._tridiagonal_solve(c_t(p)))
+            alpha = rz / float(np.sum(p * s_p))
+            lam += alpha * p
+            r -= alpha * s_p
+            z = precondition(r)
+            rz, previous = float(np.sum(r * z)), rz
+            p = z + (rz / previous) * p
+        raise np.linalg.LinAlgError(
+            f'conjugate gradients did not solve the linearised length constraints in '
+            f'{CG_MAX_ITERATIONS} iterations')
 
     def refine(self, trajectory, guide, rest_length, tolerance=SEGMENT_TOLERANCE,
                max_iterations=MAX_ITERATIONS, deadline=None):
@@ -144,24 +218,56 @@ class InextensibleProblem:
         x = trajectory[1:-1].copy()
         converged = False
         iterations = 0
-        best = np.inf
+        worst, merit = _length_error(x, rest_length)
+        merits = [merit]
         for iterations in range(max_iterations + 1):
-            seg = np.diff(x, axis=1)
-            norm = np.linalg.norm(seg, axis=-1)
-            worst = float(np.abs(norm - rest_length).max())
             if worst <= tolerance:
                 converged = True
                 break
-            # Stop at the limits, and when the iterates run away (a step that made the worst
-            # segment a thousand times worse than the best yet, or non-finite) rather than go on.
-            if (iterations == max_iterations or not np.isfinite(worst) or worst > 1e3 * best
+            if (iterations == max_iterations or not np.isfinite(merit)
                     or (deadline is not None and time.perf_counter() > deadline)):
                 break
-            best = min(best, worst)
-            unit = seg / np.maximum(norm, 1e-12)[..., None]
-            x = self._step(q, unit, rest_length)
+            seg = np.diff(x, axis=1)
+            unit = seg / np.maximum(np.linalg.norm(seg, axis=-1), 1e-12)[..., None]
+            mapped = self._step(q, unit, rest_length, deadline)
+            if mapped is None:
+                break
+            direction = mapped - x
+            # The line search, non-monotone: the step is halved until the lengths are better
+            # than the worst of the last few iterates' (the plain iteration converges, but not
+            # monotonically: a monotone search would stall it).
+            reference = max(merits[-NONMONOTONE:])
+            for _ in range(MAX_HALVINGS + 1):
+                trial = _length_error(x + direction, rest_length)
+                if trial[1] < reference:
+                    break
+                direction = 0.5 * direction
+            else:
+                break                     # no step along it improves: not converged
+            x = x + direction
+            worst, merit = trial
+            merits.append(merit)
         out = np.concatenate([start[None], x, target[None]])
         return out, iterations, converged
+
+
+def _tridiagonal(n, w_smooth, w_guide):
+    """Return 2 (w1 Lap + w2 I) of size n in solve_banded's (1, 1) storage."""
+    band = np.zeros((3, n))
+    band[0, 1:] = band[2, :-1] = -2.0 * w_smooth
+    band[1] = 2.0 * (2.0 * w_smooth + w_guide)
+    return band
+
+
+def _dense(band):
+    """Return the dense matrix of a (1, 1) band."""
+    return np.diag(band[1]) + np.diag(band[0, 1:], 1) + np.diag(band[2, :-1], -1)
+
+
+def _length_error(x, rest_length):
+    """Return (largest |e| - l_s, sum of (|e| - l_s)^2) over the interior segments of x."""
+    error = np.linalg.norm(np.diff(x, axis=1), axis=-1) - rest_length
+    return float(np.abs(error).max()), float(np.sum(error * error))
 
 
 def _schur_band_index(segments, n):

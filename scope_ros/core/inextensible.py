@@ -36,7 +36,8 @@ MAX_ITERATIONS = 60
 """Iterations at the most; a refinement that has not converged then is a failure."""
 
 NONMONOTONE = 10
-"""Iterates whose worst length error a step must beat (the non-monotone line search)."""
+"""A step must bring the squared length errors below the largest of this many last iterates'
+(the non-monotone line search)."""
 
 MAX_HALVINGS = 30
 """Halvings of a step before the refinement stops, not converged (no step improves)."""
@@ -94,7 +95,7 @@ class InextensibleProblem:
         if not self._dense:
             return self._step_cg(minus_f, unit, rest, deadline)
         y = self._solve_h(minus_f)
-        residual = np.einsum('tjk,tjk->tj', unit, np.diff(y, axis=1)) - rest   # (T-2, N-1)
+        residual = _along(unit, y) - rest                                      # (T-2, N-1)
         inv = self._inverse
         # S[(j,t),(j',t')]: diagonal blocks (H_j^-1 + H_{j+1}^-1) o (u_j u_j'), neighbours
         # -H_{j+1}^-1 o (u_j u_{j+1}'); nothing further along the cable.
@@ -113,11 +114,7 @@ class InextensibleProblem:
                 'linearised length constraints are degenerate')
         lam, _ = lapack.dpbtrs(factor, residual.T.ravel(), lower=0)
         lam = lam.reshape(segments, n).T
-        weighted = unit * lam[..., None]                                        # (T-2, N-1, d)
-        c_t_lam = np.zeros((T - 2, N, d))
-        c_t_lam[:, :-1] -= weighted
-        c_t_lam[:, 1:] += weighted
-        return self._solve_h(minus_f - c_t_lam)
+        return self._solve_h(minus_f - _along_transpose(unit, lam))
 
     def _tridiagonal_solve(self, v):
         """Return H^-1 v for v of shape (T-2, N, d) by the tridiagonal H_i (no dense inverse)."""
@@ -139,19 +136,8 @@ class InextensibleProblem:
         one tridiagonal system along the cable per step (docs/method.md, section 7).
         """
         n, N, d = minus_f.shape
-
-        def c_t(lam):                                   # C' lambda
-            weighted = unit * lam[..., None]
-            out = np.zeros((n, N, d))
-            out[:, :-1] -= weighted
-            out[:, 1:] += weighted
-            return out
-
-        def c(y):                                       # C y
-            return np.einsum('tjk,tjk->tj', unit, np.diff(y, axis=1))
-
         y = self._tridiagonal_solve(minus_f)
-        b = c(y) - rest
+        b = _along(unit, y) - rest
         guided, unguided = self._inverse_diagonal
         h = np.empty((n, N))
         h[:, 1:-1] = guided[:, None]
@@ -173,10 +159,10 @@ class InextensibleProblem:
         target = CG_TOLERANCE * float(np.sqrt(np.sum(b * b)))
         for _ in range(CG_MAX_ITERATIONS):
             if float(np.sqrt(np.sum(r * r))) <= target:
-                return self._tridiagonal_solve(minus_f - c_t(lam))
+                return self._tridiagonal_solve(minus_f - _along_transpose(unit, lam))
             if deadline is not None and time.perf_counter() > deadline:
                 return None
-            s_p = c(self._tridiagonal_solve(c_t(p)))
+            s_p = _along(unit, self._tridiagonal_solve(_along_transpose(unit, p)))
             alpha = rz / float(np.sum(p * s_p))
             lam += alpha * p
             r -= alpha * s_p
@@ -249,6 +235,20 @@ class InextensibleProblem:
             merits.append(merit)
         out = np.concatenate([start[None], x, target[None]])
         return out, iterations, converged
+
+
+def _along(unit, x):
+    """Return C x: each segment of x (T-2, N, d) along its direction u, (T-2, N-1)."""
+    return np.einsum('tjk,tjk->tj', unit, np.diff(x, axis=1))
+
+
+def _along_transpose(unit, lam):
+    """Return C' lambda, (T-2, N, d): -u lambda at each segment's first node, +u at its second."""
+    weighted = unit * lam[..., None]
+    out = np.zeros(unit.shape[:1] + (unit.shape[1] + 1,) + unit.shape[2:])
+    out[:, :-1] -= weighted
+    out[:, 1:] += weighted
+    return out
 
 
 def _tridiagonal(n, w_smooth, w_guide):

@@ -1,5 +1,7 @@
 """The inextensible refinement: every segment at its length, start and target hard."""
 
+import types
+
 import numpy as np
 import pytest
 from scope_ros import core
@@ -41,3 +43,18 @@ def test_a_refinement_that_cannot_converge_is_a_failure():
     _, iterations, converged = problem.refine(first.trajectory, guides.linear(start, target, 20),
                                               shapes.length(start) / 19, max_iterations=2)
     assert not converged and iterations == 2
+
+
+def test_conjugate_gradients_stop_at_the_deadline_within_a_step(monkeypatch):
+    # A clock that ticks once per reading: the deadline passes inside the first step's
+    # conjugate gradients, which must stop there rather than finish the step.
+    monkeypatch.setattr(inextensible, 'BAND_LIMIT', 0)
+    start, target = tasks.task('U->QSW', 12)
+    first = core.plan(start, target, 9)
+    problem = inextensible.InextensibleProblem((12, 9, 2), 1.0, 0.1)
+    ticks = iter(range(1000))
+    monkeypatch.setattr(inextensible, 'time', types.SimpleNamespace(
+        perf_counter=lambda: float(next(ticks))))
+    _, iterations, converged = problem.refine(first.trajectory, guides.linear(start, target, 9),
+                                              shapes.length(start) / 11, deadline=1.5)
+    assert not converged and iterations == 0

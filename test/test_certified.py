@@ -211,6 +211,36 @@ def test_a_warm_started_answer_equals_the_cold_one():
                                atol=1e-12 * cold.cable_length)
 
 
+
+def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch):
+    # A cable pulled taut: nearly every cone binds, and stays binding 2 mm on.
+    from scope_ros.core import banded
+    from scope_ros.tools.active_cones import instance
+    N, T = 30, 20
+    start, target, guide = instance('stretched', N, T)
+    start2, target2, guide2 = instance('stretched', N, T, 0.002)
+    planner = core.Planner()
+    factorised = []
+    real = banded.BandedCone.factor
+    monkeypatch.setattr(banded.BandedCone, 'factor',
+                        lambda self, *args: factorised.append(1) or real(self, *args))
+    plans, counts = [], []
+    for forget in (False, True):
+        first = planner.plan(start, target, T, guide=guide, w_guide=10.0)
+        if forget:
+            planner.problem(N, T, 2, 1.0, 10.0).forget()
+        factorised.clear()
+        plans.append(planner.plan(start2, target2, T, guide=guide2, w_guide=10.0,
+                                  warm_start=first))
+        counts.append(len(factorised))
+    kept, forgotten = plans
+    assert kept.success and forgotten.success and kept.solve_path == 'active_set'
+    # The previous plan's factor is Newton's matrix at the warm start, up to that plan's last
+    # few chord steps: it spares at least the first factorisation.
+    assert counts[0] < counts[1]
+    np.testing.assert_allclose(kept.trajectory, forgotten.trajectory, rtol=0,
+                               atol=1e-12 * kept.cable_length)
+
 @pytest.mark.parametrize('offset', (0.0, 100.0, 1e4))
 def test_the_minimal_reproduction_gives_the_optimum(offset):
     w1, w2, T, l0 = 0.01, 10.0, 4, 0.005

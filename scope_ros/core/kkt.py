@@ -130,6 +130,9 @@ class Part:
         self.cones = C.shape[0] // d
         self._layout = (nodes, steps, first, step)
         self._band = None
+        # The last active-set Newton factor, (part, active set, factor) or None: one kept,
+        # for the next warm start (see ActiveSetNewton).
+        self.kept = None
 
     @property
     def band_bytes(self):
@@ -305,7 +308,7 @@ def touched_newton(system, cone_free, x, q, segment_length, active, multipliers,
         nodes = system.touched(active)
         if nodes.any():
             part, x_index, cone_index = system.restricted(nodes)
-            x_part, lam_part, reason = ActiveSetNewton(part).solve(
+            x_part, lam_part, reason = ActiveSetNewton(part, system).solve(
                 x[x_index], q[x_index], segment_length, active[cone_index],
                 lam[cone_index], deadline, max_changes)
             x[x_index] = x_part
@@ -334,12 +337,16 @@ class ActiveSetNewton:
     to a residual of :data:`RESIDUAL`. Then cones that are violated join A and cones with a
     negative multiplier leave it, until neither happens: the KKT conditions of SCOPE hold.
 
-    Its argument is a :class:`Part` (the whole problem, or the nodes that cones touch).
+    Its arguments are a :class:`Part` (the whole problem, or the nodes that cones touch) and
+    the :class:`KKTSystem` that holds the last Newton factor from one solve to the next
+    (``keeper``; the part itself by default).
     """
 
-    def __init__(self, system):
+    def __init__(self, system, keeper=None):
         self.system = system
-        self._kept, self._kept_key = None, None
+        self._keeper = system if keeper is None else keeper
+        # The factor's best residual so far in this solve (inf: not used yet in this solve).
+        self._best, self._best_key = np.inf, None
 
     def solve(self, x, q, segment_length, active=None, multipliers=None, deadline=None,
               max_changes=MAX_CHANGES):
@@ -412,11 +419,15 @@ class ActiveSetNewton:
         index = np.flatnonzero(active)
         l0_squared = segment_length ** 2
         h_scale = system.h_scale
-        best = np.inf
-        # The factor of the last call is good for this one if the active set is the same.
+        # The last factor on these nodes is good for this call if the active set is the same:
+        # from the call before (its residual goes on), or from the previous plan, whose
+        # optimum and multipliers are a warm start's first iterate (a chord step whose
+        # matrix is Newton's, up to the few steps that plan took after factorising).
         key = active.tobytes()
-        kept = self._kept if self._kept_key == key else None
-        self._kept_key = key
+        kept = self._keeper.kept
+        kept = kept[2] if kept is not None and kept[0] is system and kept[1] == key else None
+        best = self._best if kept is not None and self._best_key == key else np.inf
+        self._best_key = key
         for _ in range(steps):
             e = system.segments(x)
             e_active = e[index]
@@ -430,20 +441,24 @@ class ActiveSetNewton:
             # Newton converges quadratically: a step that does not halve the residual near
             # rounding level has nothing left to gain.
             if residual <= RESIDUAL or (residual <= STALL and residual > 0.5 * best):
+                self._best = best
                 return x, lam, True
             # A factor is kept while the steps it gives shrink the residual tenfold (the
-            # chord method: one solve a step instead of a factorisation).
-            if kept is None or residual > CHORD_RATE * best:
-                kept = self._kept = self._factor(e, index, lam, l0_squared / lam_scale)
+            # chord method: one solve a step instead of a factorisation), and near rounding
+            # level, where a new factor has nothing left to gain over a chord step.
+            if kept is None or (residual > CHORD_RATE * best and residual > STALL):
+                kept = self._factor(e, index, lam, l0_squared / lam_scale)
+                self._keeper.kept = None if kept is None else (system, key, kept)
                 if kept is None:
-                    self._kept_key = None
                     return x, lam, False
             best = min(best, residual)
             dx, dlam = self._step(kept, index, r_x, r_c)
             if dx is None:
+                self._keeper.kept = None
                 return x, lam, False
             x = x + dx
             lam[index] = lam[index] + dlam
+        self._best = best
         return x, lam, False
 
     def _factor(self, e, index, lam, delta_scale):

@@ -119,6 +119,16 @@ class ScopeProblem:
             self._system = KKTSystem(self.dims, self.w_smooth, self.w_guide)
         return self._system
 
+    def forget(self):
+        """
+        Drop what one plan leaves for the next (the last Newton factor).
+
+        Successive plans of one size share Newton's last factor: a warm start's first step
+        is a chord step on it. A benchmark's cold plan starts from nothing kept.
+        """
+        if self._system is not None:
+            self._system.kept = None
+
     @property
     def key(self):
         """Return what this problem is for: (N, T, d, w_smooth, w_guide)."""

@@ -17,6 +17,8 @@ than the cable over the middle third of its nodes (some bind). At N = T = 20, 10
 Accuracy is the largest node distance from the certified optimum, over the cable's length.
 """
 
+import time
+
 import numpy as np
 from scope_ros.core import guides, Planner
 from scope_ros.core.instance import make_instance
@@ -45,10 +47,23 @@ def instance(kind, num_points, num_steps, shift=0.0):
     return start, target, guide
 
 
-def _timed(call, repeats):
-    """Return (median time of ``repeats`` calls after a warm-up, the last result)."""
-    _, times, result = timed(call, repeats)
-    return float(np.median(times)), result
+def _timed(call, repeats, setup=None):
+    """
+    Return (median time of ``repeats`` calls after a warm-up, the last result).
+
+    ``setup`` runs, untimed, before each call: it puts the planner in the state the call is
+    meant to see (nothing kept for a cold plan, the previous plan just made for a warm one).
+    """
+    if setup is None:
+        _, times, result = timed(call, repeats)
+        return float(np.median(times)), result
+    times = []
+    for _ in range(repeats + 1):
+        setup()
+        began = time.perf_counter()
+        result = call()
+        times.append(time.perf_counter() - began)
+    return float(np.median(times[1:])), result
 
 
 def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
@@ -57,14 +72,21 @@ def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
     planner = Planner()
     start, target, guide = instance(kind, num_points, num_steps)
     start2, target2, guide2 = instance(kind, num_points, num_steps, 0.002)
+    problem = planner.problem(num_points, num_steps, 2, 1.0, w_guide)
     cold_s, cold = _timed(lambda: planner.plan(start2, target2, num_steps, guide=guide2,
-                                               w_guide=w_guide), repeats)
-    previous = planner.plan(start, target, num_steps, guide=guide, w_guide=w_guide)
+                                               w_guide=w_guide), repeats, problem.forget)
+    previous = None
+
+    def plan_previous():
+        # What a replan sees: the previous plan, just made (and what it left kept).
+        nonlocal previous
+        problem.forget()
+        previous = planner.plan(start, target, num_steps, guide=guide, w_guide=w_guide)
     warm_s, warm = _timed(lambda: planner.plan(start2, target2, num_steps, guide=guide2,
-                                               w_guide=w_guide, warm_start=previous), repeats)
+                                               w_guide=w_guide, warm_start=previous),
+                          repeats, plan_previous)
     conic_s, conic = _timed(lambda: planner.plan(start2, target2, num_steps, guide=guide2,
                                                  w_guide=w_guide, path='conic'), repeats)
-    problem = planner.problem(num_points, num_steps, 2, 1.0, w_guide)
     given = make_instance(problem.dims, start2, target2, guide2)
     frame = Frame.of(given)
     local = frame.instance(given)

@@ -211,7 +211,6 @@ def test_a_warm_started_answer_equals_the_cold_one():
                                atol=1e-12 * cold.cable_length)
 
 
-
 def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch):
     # A cable pulled taut: nearly every cone binds, and stays binding 2 mm on.
     from scope_ros.core import banded
@@ -240,6 +239,7 @@ def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch):
     assert counts[0] < counts[1]
     np.testing.assert_allclose(kept.trajectory, forgotten.trajectory, rtol=0,
                                atol=1e-12 * kept.cable_length)
+
 
 @pytest.mark.parametrize('offset', (0.0, 100.0, 1e4))
 def test_the_minimal_reproduction_gives_the_optimum(offset):

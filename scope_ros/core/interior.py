@@ -94,7 +94,7 @@ class Interior:
             def direction(r_c):
                 # dx from the reduced system, then ds and dlam from the eliminated rows.
                 weights = ((r_c - lam * r_p) / s)[:, None] * e
-                dx = factor.solve(-r_d + system.CT @ weights.ravel())
+                dx = factor.solve(-r_d + system.transpose(weights.ravel()))
                 j_dx = np.sum(e * system.segments(dx), axis=1)
                 ds = -r_p - j_dx
                 return dx, ds, (-r_c - lam * ds) / s

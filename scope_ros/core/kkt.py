@@ -145,10 +145,14 @@ class Part:
         """Return every cone's segment e_j, (cones, d)."""
         return (self.C @ x).reshape(self.cones, self.d)
 
+    def transpose(self, weights):
+        """Return C' w for one d-vector w_j per cone (flat, cones x d)."""
+        return self.CT @ weights
+
     def gradient(self, x, q, multipliers):
         """Return the Lagrangian's gradient H x + q + sum_j lam_j C_j'C_j x."""
-        weighted = np.repeat(multipliers, self.d) * (self.C @ x)
-        return self.H @ x + q + self.CT @ weighted
+        weighted = multipliers[:, None] * self.segments(x)
+        return self.H @ x + q + self.transpose(weighted.ravel())
 
     def factor(self, alpha, beta=None, e=None):
         """
@@ -189,6 +193,23 @@ class KKTSystem(Part):
         # The Hessian's smallest eigenvalue: an end node's (no guide term), 2 w1 times the
         # path Laplacian's smallest, 2 - 2 cos(pi / (n + 1)) (docs/method.md, section 4).
         self.mu = 2.0 * w_smooth * (2.0 - 2.0 * np.cos(np.pi / (T - 1)))
+
+    def segments(self, x):
+        """Return every cone's segment e_j, (cones, d): each step's differences of nodes."""
+        # The whole problem's C is a difference along each step's nodes: numpy's diff, at a
+        # fraction of a sparse product's call overhead on the small sizes (called ~10 times
+        # a Newton step).
+        N, T, d = self.dims
+        return np.diff(x.reshape(T - 2, N, d), axis=1).reshape(self.cones, d)
+
+    def transpose(self, weights):
+        """Return C' w for one d-vector w_j per cone (flat, cones x d)."""
+        N, T, d = self.dims
+        w = weights.reshape(T - 2, N - 1, d)
+        out = np.zeros((T - 2, N, d))
+        out[:, :-1] -= w
+        out[:, 1:] += w
+        return out.ravel()
 
     def linear_term(self, instance):
         """Return q of the instance (its start, target and guide)."""
@@ -488,7 +509,7 @@ class ActiveSetNewton:
         factor, e_active, delta = kept
         weights = np.zeros((system.cones, system.d))
         weights[index] = (r_c / delta)[:, None] * e_active            # J' r_c / delta
-        dx = factor.solve(-r_x - system.CT @ weights.ravel())
+        dx = factor.solve(-r_x - system.transpose(weights.ravel()))
         dlam = (np.sum(e_active * system.segments(dx)[index], axis=1) + r_c) / delta
         if not (np.all(np.isfinite(dx)) and np.all(np.isfinite(dlam))):
             return None, None

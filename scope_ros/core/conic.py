@@ -65,6 +65,10 @@ class QuadraticForm:
         self._boundary = sp.hstack([along_time[:, :nd], along_time[:, (T - 1) * nd:]],
                                    format='csc')
         self._guided = operators.interior_nodes(N, T - 2, d, sparse_format='csc')   # G
+        # The transposes built once: scipy builds a new matrix for each .T (a tenth of a
+        # millisecond, twice a plan).
+        self._inner_t = self._inner.T.tocsr()
+        self._guided_t = self._guided.T.tocsr()
         self._w = (w_smooth, w_guide)
         self.P = sp.triu(2.0 * (w_smooth * (self._inner.T @ self._inner)
                                 + w_guide * (self._guided.T @ self._guided)), format='csc')
@@ -75,7 +79,7 @@ class QuadraticForm:
         w_smooth, w_guide = self._w
         c = self._boundary @ np.concatenate([start.ravel(), target.ravel()])
         g = guide[1:T - 1, 1:N - 1].ravel()
-        return 2.0 * (w_smooth * (self._inner.T @ c) - w_guide * (self._guided.T @ g))
+        return 2.0 * (w_smooth * (self._inner_t @ c) - w_guide * (self._guided_t @ g))
 
 
 class Conic:

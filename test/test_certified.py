@@ -211,13 +211,17 @@ def test_a_warm_started_answer_equals_the_cold_one():
                                atol=1e-12 * cold.cable_length)
 
 
-def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch):
+@pytest.mark.parametrize('kind, N, T', [
     # A cable pulled taut: nearly every cone binds, and stays binding 2 mm on.
+    ('stretched', 30, 20),
+    # Some bind: the previous plan's last factor is on the nodes its polish started with,
+    # more than its answer's binding cones touch.
+    ('longer middle', 20, 20)])
+def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch, kind, N, T):
     from scope_ros.core import banded
     from scope_ros.tools.active_cones import instance
-    N, T = 30, 20
-    start, target, guide = instance('stretched', N, T)
-    start2, target2, guide2 = instance('stretched', N, T, 0.002)
+    start, target, guide = instance(kind, N, T)
+    start2, target2, guide2 = instance(kind, N, T, 0.002)
     planner = core.Planner()
     factorised = []
     real = banded.BandedCone.factor

@@ -133,6 +133,8 @@ class Part:
         # The last active-set Newton factor, (part, active set, factor) or None: one kept,
         # for the next warm start (see ActiveSetNewton).
         self.kept = None
+        # For a restriction of a KKTSystem: (its nodes, x_index, cone_index) there.
+        self.within = None
 
     @property
     def band_bytes(self):
@@ -253,6 +255,7 @@ class KKTSystem(Part):
             return self._restricted[key]
         if nodes.all():
             everything = (self, np.arange(self.H.shape[0]), np.arange(self.cones))
+            self.within = (nodes.copy(),) + everything[1:]
             self._restricted[key] = everything
             return everything
         chosen = np.flatnonzero(nodes)
@@ -267,6 +270,7 @@ class KKTSystem(Part):
         if len(self._restricted) >= RESTRICTED_KEPT:
             self._restricted.pop(next(iter(self._restricted)))
         self._restricted[key] = (part, x_index, cone_index)
+        part.within = (nodes.copy(), x_index, cone_index)
         return part, x_index, cone_index
 
     def certificate(self, x, q, constant, multipliers, segment_length, cone_free):
@@ -328,7 +332,9 @@ def touched_newton(system, cone_free, x, q, segment_length, active, multipliers,
     for _ in range(N):
         nodes = system.touched(active)
         if nodes.any():
-            part, x_index, cone_index = system.restricted(nodes)
+            part, x_index, cone_index = _kept_part(system, nodes, active)
+            if part is None:
+                part, x_index, cone_index = system.restricted(nodes)
             x_part, lam_part, reason = ActiveSetNewton(part, system).solve(
                 x[x_index], q[x_index], segment_length, active[cone_index],
                 lam[cone_index], deadline, max_changes)
@@ -343,6 +349,27 @@ def touched_newton(system, cone_free, x, q, segment_length, active, multipliers,
             return x, lam, None
         active = (lam > 0.0) | violated
     return x, lam, 'the touched nodes did not settle'
+
+
+def _kept_part(system, nodes, active):
+    """
+    Return the kept factor's ``(part, x_index, cone_index)`` if Newton can start on it.
+
+    That is where its nodes include ``nodes`` and the active set on them is its own: a plan's
+    last factor is on the nodes its first active set touched, which a warm start from its
+    answer (some cones since dropped) may touch fewer of. Otherwise ``(None, None, None)``.
+    """
+    kept = system.kept
+    if kept is None:
+        return None, None, None
+    part, key, _ = kept
+    within = getattr(part, 'within', None)
+    if within is None:
+        return None, None, None
+    part_nodes, x_index, cone_index = within
+    if not part_nodes[nodes].all() or active[cone_index].tobytes() != key:
+        return None, None, None
+    return part, x_index, cone_index
 
 
 class ActiveSetNewton:

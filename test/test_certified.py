@@ -211,13 +211,13 @@ def test_a_warm_started_answer_equals_the_cold_one():
                                atol=1e-12 * cold.cable_length)
 
 
-@pytest.mark.parametrize('kind, N, T', [
-    # A cable pulled taut: nearly every cone binds, and stays binding 2 mm on.
-    ('stretched', 30, 20),
-    # Some bind: the previous plan's last factor is on the nodes its polish started with,
-    # more than its answer's binding cones touch.
-    ('longer middle', 20, 20)])
-def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch, kind, N, T):
+def warm_and_forgotten(monkeypatch, kind, N, T):
+    """
+    Return the warm plans 2 mm on with and without the previous plan's factor kept.
+
+    Returns ``((kept, forgotten), factorisations of each)``; the factorisations are counted
+    by wrapping the real band Cholesky.
+    """
     from scope_ros.core import banded
     from scope_ros.tools.active_cones import instance
     start, target, guide = instance(kind, N, T)
@@ -238,11 +238,30 @@ def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch, kin
         counts.append(len(factorised))
     kept, forgotten = plans
     assert kept.success and forgotten.success and kept.solve_path == 'active_set'
+    np.testing.assert_allclose(kept.trajectory, forgotten.trajectory, rtol=0,
+                               atol=1e-12 * kept.cable_length)
+    return plans, counts
+
+
+@pytest.mark.parametrize('kind, N, T', [
+    # A cable pulled taut: nearly every cone binds, and stays binding 2 mm on.
+    ('stretched', 30, 20),
+    # Some bind: the previous plan's last factor is on the nodes its polish started with,
+    # more than its answer's binding cones touch.
+    ('longer middle', 20, 20)])
+def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch, kind, N, T):
+    _, counts = warm_and_forgotten(monkeypatch, kind, N, T)
     # The previous plan's factor is Newton's matrix at the warm start, up to that plan's last
     # few chord steps: it spares at least the first factorisation.
     assert counts[0] < counts[1]
-    np.testing.assert_allclose(kept.trajectory, forgotten.trajectory, rtol=0,
-                               atol=1e-12 * kept.cable_length)
+
+
+def test_chord_steps_on_the_kept_factor_go_on_through_a_stalled_step(monkeypatch):
+    # Here the second chord step on the kept factor cuts the residual only threefold (at
+    # 5e-10) and the third takes it to rounding level: a factor judged step by step would be
+    # renewed for nothing.
+    _, counts = warm_and_forgotten(monkeypatch, 'stretched', 50, 40)
+    assert counts[0] == 0
 
 
 @pytest.mark.parametrize('offset', (0.0, 100.0, 1e4))

@@ -58,7 +58,15 @@ REGULARISATION = 1e-9
 """delta in Newton's regularised KKT system, relative to l0^2 over the Hessian's scale."""
 
 CHORD_RATE = 0.1
-"""A Newton factor is reused while each step cuts the residual at least this much."""
+"""A Newton factor is reused while every CHORD_WINDOW steps cut the residual at least this
+much, and no step raises it DIVERGENCE-fold above the least it gave."""
+
+CHORD_WINDOW = 3
+"""See CHORD_RATE: steps on one factor may stall (a warm start's first step on the previous
+plan's factor, a step on the taut cable's nearly dependent cones), then drop a thousandfold."""
+
+DIVERGENCE = 10.0
+"""See CHORD_RATE."""
 
 RESTRICTED_KEPT = 4
 """Restrictions to some nodes kept (see :meth:`KKTSystem.restricted`)."""
@@ -393,8 +401,9 @@ class ActiveSetNewton:
     def __init__(self, system, keeper=None):
         self.system = system
         self._keeper = system if keeper is None else keeper
-        # The factor's best residual so far in this solve (inf: not used yet in this solve).
-        self._best, self._best_key = np.inf, None
+        # The least residual so far in this solve, and those since the factor was made (or
+        # taken over from the previous plan), for the active set ``_best_key``.
+        self._best, self._since, self._best_key = np.inf, [], None
 
     def solve(self, x, q, segment_length, active=None, multipliers=None, deadline=None,
               max_changes=MAX_CHANGES):
@@ -474,7 +483,9 @@ class ActiveSetNewton:
         key = active.tobytes()
         kept = self._keeper.kept
         kept = kept[2] if kept is not None and kept[0] is system and kept[1] == key else None
-        best = self._best if kept is not None and self._best_key == key else np.inf
+        if kept is None or self._best_key != key:
+            self._best, self._since = np.inf, []
+        best, since = self._best, self._since
         self._best_key = key
         for _ in range(steps):
             e = system.segments(x)
@@ -489,24 +500,28 @@ class ActiveSetNewton:
             # Newton converges quadratically: a step that does not halve the residual near
             # rounding level has nothing left to gain.
             if residual <= RESIDUAL or (residual <= STALL and residual > 0.5 * best):
-                self._best = best
                 return x, lam, True
-            # A factor is kept while the steps it gives shrink the residual tenfold (the
-            # chord method: one solve a step instead of a factorisation), and near rounding
-            # level, where a new factor has nothing left to gain over a chord step.
-            if kept is None or (residual > CHORD_RATE * best and residual > STALL):
+            # A factor is kept while the steps it gives shrink the residual tenfold every
+            # CHORD_WINDOW steps (the chord method: one solve a step instead of a
+            # factorisation), and near rounding level, where a new factor has nothing left
+            # to gain over a chord step.
+            if kept is None or (residual > STALL and (
+                    residual > DIVERGENCE * min(since, default=np.inf)
+                    or (len(since) >= CHORD_WINDOW
+                        and residual > CHORD_RATE * since[-CHORD_WINDOW]))):
                 kept = self._factor(e, index, lam, l0_squared / lam_scale)
                 self._keeper.kept = None if kept is None else (system, key, kept)
                 if kept is None:
                     return x, lam, False
-            best = min(best, residual)
+                since.clear()
+            since.append(residual)
+            best = self._best = min(best, residual)
             dx, dlam = self._step(kept, index, r_x, r_c)
             if dx is None:
                 self._keeper.kept = None
                 return x, lam, False
             x = x + dx
             lam[index] = lam[index] + dlam
-        self._best = best
         return x, lam, False
 
     def _factor(self, e, index, lam, delta_scale):

@@ -343,3 +343,18 @@ def test_an_n_point_input_with_a_near_duplicate_point_is_resampled():
     lengths = shapes.segment_lengths(prepared.start)
     assert lengths.min() > 0.99 * lengths.max()           # evenly spaced: resampled
     np.testing.assert_array_equal(core.prepare(start, target, 20, 0.01).start, start)
+
+
+def test_an_interior_point_run_whose_late_newton_matrix_breaks_down_is_polished():
+    # Taut cable, heavy guide: at its 16th iteration lam / s spans more than the band
+    # Cholesky can hold (it used to return 'not converged', and auto went on to Clarabel).
+    from scope_ros.tools.active_cones import instance
+    N, T = 40, 15
+    start, target, guide = instance('stretched', N, T)
+    planner = core.Planner()
+    interior = planner.plan(start, target, T, guide=guide, w_guide=300.0, path='interior')
+    conic = planner.plan(start, target, T, guide=guide, w_guide=300.0, path='conic')
+    assert interior.success, interior.reason
+    assert interior.gap <= 1e-9 * objective(interior.trajectory, guide, 1.0, 300.0)
+    np.testing.assert_allclose(interior.trajectory, conic.trajectory, rtol=0,
+                               atol=1e-9 * interior.cable_length)

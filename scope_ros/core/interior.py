@@ -88,8 +88,15 @@ class Interior:
                                    multipliers=lam)
             factor = system.factor(lam, lam / s, e)
             if factor is None:
-                return PathOutcome(None, Status.NOT_CONVERGED, 'the interior-point Newton '
-                                   'matrix is not numerically positive definite')
+                reason = ('the interior-point Newton matrix is not numerically positive '
+                          f'definite at iteration {iteration + 1}')
+                if iteration == 0:
+                    return PathOutcome(None, Status.NOT_CONVERGED, reason)
+                # Late on, lam / s spans more than rounding can hold; the iterate is as near
+                # the optimum as the method gets it: the dispatcher's polish and certificate
+                # judge it (and refuse it if it is not).
+                return PathOutcome(instance.trajectory(x), Status.INACCURATE, reason,
+                                   multipliers=lam)
 
             def direction(r_c):
                 # dx from the reduced system, then ds and dlam from the eliminated rows.

@@ -358,3 +358,28 @@ def test_an_interior_point_run_whose_late_newton_matrix_breaks_down_is_polished(
     assert interior.gap <= 1e-9 * objective(interior.trajectory, guide, 1.0, 300.0)
     np.testing.assert_allclose(interior.trajectory, conic.trajectory, rtol=0,
                                atol=1e-9 * interior.cable_length)
+
+
+def test_a_cold_plan_starts_newton_from_the_plan_with_a_third_of_the_steps():
+    # No warm start, many binding cones, T >= 30: the coarse plan's shapes and multipliers,
+    # interpolated, start Newton (the interior-point method answered before).
+    from scope_ros.tools.active_cones import instance
+    N, T = 50, 40
+    start, target, guide = instance('longer middle', N, T)
+    planner = core.Planner()
+    cold = planner.plan(start, target, T, guide=guide, w_guide=10.0)
+    interior = planner.plan(start, target, T, guide=guide, w_guide=10.0, path='interior')
+    assert cold.success and cold.solve_path == 'active_set', cold.reason
+    assert int(np.sum(cold.multipliers > 0.0)) > 100
+    assert cold.gap <= 1e-9 * objective(cold.trajectory, guide, 1.0, 10.0)
+    np.testing.assert_allclose(cold.trajectory, interior.trajectory, rtol=0,
+                               atol=1e-9 * cold.cable_length)
+
+
+def test_the_coarse_plan_is_resampled_linearly_in_time():
+    from scope_ros.core.problem import _resample
+    times = np.linspace(0.0, 1.0, 12)
+    values = np.stack([1.0 + 2.0 * times, -3.0 * times], axis=1)[:, None, :] * [[1.0], [0.5]]
+    fine = np.linspace(0.0, 1.0, 34)
+    expected = np.stack([1.0 + 2.0 * fine, -3.0 * fine], axis=1)[:, None, :] * [[1.0], [0.5]]
+    np.testing.assert_allclose(_resample(values, 34), expected, rtol=0, atol=1e-14)

@@ -145,6 +145,13 @@ class Part:
         self.within = None
 
     @property
+    def factor_flops(self):
+        """Return the floating-point operations of one band Cholesky, size x kd^2."""
+        nodes, steps, first, _ = self._layout
+        kd, _ = banded.half_bandwidth(self.d, nodes, steps, len(first) > 0)
+        return nodes * steps * self.d * kd ** 2
+
+    @property
     def band_bytes(self):
         """Return the size (bytes) of the band of the Newton matrices."""
         nodes, steps, first, _ = self._layout
@@ -436,7 +443,7 @@ class ActiveSetNewton:
         active = np.asarray(active, dtype=bool).copy()
         lam[~active] = 0.0
         x = np.array(x, dtype=float)
-        dropped = np.zeros_like(active)
+        seen = {active.tobytes()}
         one_at_a_time = False
         settled = False
         for _ in range(max_changes):
@@ -459,16 +466,17 @@ class ActiveSetNewton:
             settled = False
             active |= violated
             if negative.any():
-                # Every negative one at once (a cold start may hold hundreds too many); if a
-                # dropped cone comes back, one at a time from then on, the most negative first.
-                if one_at_a_time or (violated & dropped).any():
-                    one_at_a_time = True
+                # Every negative one at once (a cold start, or one from the coarse plan, may
+                # hold hundreds too many, and some come back a change later), until an active
+                # set comes round again: one at a time from then on, the most negative first.
+                one_at_a_time |= (active & ~negative).tobytes() in seen
+                if one_at_a_time:
                     negative = np.zeros_like(negative)
                     negative[np.flatnonzero(active & (lam < 0.0))[
                         np.argmin(lam[active & (lam < 0.0)])]] = True
-                dropped |= negative
                 active &= ~negative
                 lam[negative] = 0.0
+            seen.add(active.tobytes())
         return x, lam, 'the active set did not settle'
 
     def _newton(self, x, lam, active, q, segment_length, steps=MAX_NEWTON):
@@ -574,11 +582,12 @@ class ActiveSet:
     def __init__(self, system):
         self.system = system
 
-    def solve(self, instance, options, previous, warm=None):
+    def solve(self, instance, options, previous, warm=None, max_changes=MAX_CHANGES):
         """
         Return the KKT point as a :class:`PathOutcome` (the dispatcher certifies it).
 
-        ``previous`` is the cone-free minimiser (T, N, d) of the instance.
+        ``previous`` is the cone-free minimiser (T, N, d) of the instance; ``max_changes``
+        bounds the active-set changes from ``warm``.
         """
         N, T, d = self.system.dims
         deadline = paths.deadline(options)
@@ -589,20 +598,21 @@ class ActiveSet:
         starts = []
         if warm is not None:
             trajectory, multipliers = warm
-            starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers))
+            starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers,
+                           max_changes))
         # Cold, the active set grows from the cones the cone-free minimiser violates: quick
         # where they are few or on few nodes (the ends, say), slow where most bind.
         share = self.system.touched(violated).mean()
         if share <= COLD_FRACTION or (N * T <= COLD_SIZE and violated.mean() <= COLD_FRACTION):
-            starts.append((cone_free, violated, np.zeros(len(violated))))
+            starts.append((cone_free, violated, np.zeros(len(violated)), MAX_CHANGES))
             reason = 'no start'
         else:
             reason = (f'no warm start, and the cone-free minimiser violates '
                       f'{100 * violated.mean():.0f} % of the cones, on {100 * share:.0f} % of '
                       'the nodes: left to the interior-point path')
-        for x, active, multipliers in starts:
+        for x, active, multipliers, changes in starts:
             x, lam, reason = touched_newton(self.system, cone_free, x, q, l0, active,
-                                            multipliers, deadline)
+                                            multipliers, deadline, changes)
             if reason is None:
                 return PathOutcome(instance.trajectory(x), Status.OPTIMAL, 'optimal',
                                    multipliers=lam)

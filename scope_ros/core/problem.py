@@ -18,6 +18,7 @@ import dataclasses
 import time
 
 import numpy as np
+from scope_ros.core import kkt
 from scope_ros.core.closed_form import ClosedForm
 from scope_ros.core.conic import Conic
 from scope_ros.core.instance import make_instance
@@ -34,7 +35,8 @@ How :meth:`ScopeProblem.solve` may reach the optimum.
 objective, KKT with zero multipliers). ``'end_cones'``: the problem with only the two end
 segments' cones, exact when its solution satisfies every cone (it is a relaxation).
 ``'active_set'``: Newton on the KKT system of the binding cones, from a previous plan's
-active set and multipliers (``warm_start``) or from the closed form.
+active set and multipliers (``warm_start``), or without one from T = 30 steps on, from the
+plan with a third of the steps (:meth:`ScopeProblem.coarse_start`), or from the closed form.
 ``'interior'``: a primal-dual interior-point method on the banded Newton system
 (:mod:`scope_ros.core.interior`), then Newton's polish.
 ``'conic'``: the whole problem, assembled once as Clarabel's matrices. ``'full'``: the whole
@@ -48,6 +50,22 @@ which is why the fallback does not go through cvxpy.
 
 AUTO = ('closed_form', 'active_set', 'interior', 'conic')
 """The paths ``auto`` tries, in order."""
+
+COARSE_FROM = 30
+"""Without a warm start, ``active_set`` starts from the plan with (T - 1) / COARSENING + 1
+steps from T = COARSE_FROM steps on, where a Newton factorisation takes COARSE_FLOPS or more
+(:meth:`ScopeProblem.coarse_start`)."""
+
+COARSE_FLOPS = 1e7
+"""See COARSE_FROM: below it (about a millisecond here), the coarse plan's own overhead
+costs about what it saves."""
+
+COARSENING = 3
+"""See COARSE_FROM."""
+
+COARSE_CHANGES = 20
+"""Active-set changes a start from the coarse plan may take before the interior-point path
+answers instead."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,6 +129,7 @@ class ScopeProblem:
         self.w_smooth, self.w_guide = float(w_smooth), float(w_guide)
         self._paths = {'closed_form': ClosedForm(self.dims, self.w_smooth, self.w_guide)}
         self._system = None
+        self._coarse = None
 
     @property
     def system(self):
@@ -128,6 +147,8 @@ class ScopeProblem:
         """
         if self._system is not None:
             self._system.kept = None
+        if self._coarse is not None:
+            self._coarse.forget()
 
     @property
     def key(self):
@@ -212,6 +233,10 @@ class ScopeProblem:
             outcome = closed_form.solve(instance, solver_options, cone_free)
             if outcome.status is Status.OPTIMAL:
                 return self._result(outcome, given, frame, 'closed_form', False, began)
+        changes = kkt.MAX_CHANGES
+        if warm is None and 'active_set' in names:
+            warm = self.coarse_start(instance, solver_options)
+            changes = COARSE_CHANGES
         compiled = False
         outcome, used = None, path
         for name in names:
@@ -221,7 +246,7 @@ class ScopeProblem:
                 break
             solver = self.path(name)
             if name == 'active_set':
-                outcome = solver.solve(instance, solver_options, cone_free, warm)
+                outcome = solver.solve(instance, solver_options, cone_free, warm, changes)
             else:
                 outcome = solver.solve(instance, solver_options, cone_free)
             used = name
@@ -259,6 +284,37 @@ class ScopeProblem:
                           final_error=0.0 if success else float('nan'),
                           multipliers=multipliers if success else None)
 
+    def coarse_start(self, instance, options):
+        """
+        Return a start for Newton from the plan with a third of the steps, or None.
+
+        The plan with T' = (T - 1) / 3 + 1 steps, its guide sampled at its times and w2 scaled
+        by (T - 2)(T - 1) / ((T' - 2)(T' - 1)) (the weight that keeps S and M in the balance
+        they have at T steps; docs/method.md, section 14), interpolated back to T steps: its
+        shapes (feasible: the cones are convex), and its multipliers over the same scale, as
+        a warm start's. It is itself planned with ``auto``, so from a coarser one where T' is
+        large enough. None below COARSE_FROM steps or COARSE_FLOPS, or where the coarse plan fails.
+        """
+        N, T, d = self.dims
+        if T < COARSE_FROM or self.system.factor_flops < COARSE_FLOPS:
+            return None
+        steps = (T - 1) // COARSENING + 1
+        ratio = (T - 2) * (T - 1) / ((steps - 2) * (steps - 1))
+        if self._coarse is None:
+            self._coarse = ScopeProblem(N, steps, d, self.w_smooth, self.w_guide * ratio)
+        coarse = self._coarse.solve(
+            instance.start, instance.target, _resample(instance.guide, steps),
+            segment_length=instance.segment_length, cable_length=instance.cable_length,
+            **options)
+        if not coarse.success:
+            return None
+        multipliers = np.zeros((steps, N - 1))
+        multipliers[1:steps - 1] = coarse.multipliers.reshape(steps - 2, N - 1)
+        # A fine step between a binding coarse one and a free one starts binding: cones that
+        # should not leave at once, where the ones missing would join a few a change.
+        return (_resample(coarse.trajectory, T),
+                _resample(multipliers, T)[1:T - 1].ravel() / ratio)
+
     def _warm(self, warm_start, frame):
         """Return a previous plan's (trajectory, multipliers) in this frame, or None."""
         N, T, d = self.dims
@@ -269,3 +325,11 @@ class ScopeProblem:
                 or np.shape(multipliers) != ((T - 2) * (N - 1),)):
             return None
         return frame.to_local(trajectory), np.asarray(multipliers, dtype=float)
+
+
+def _resample(values, steps):
+    """Return ``values`` (S, ...) at ``steps`` equally spaced times, linearly interpolated."""
+    position = np.linspace(0.0, len(values) - 1, steps)
+    lower = np.minimum(position.astype(int), len(values) - 2)
+    weight = (position - lower).reshape((steps,) + (1,) * (values.ndim - 1))
+    return (1.0 - weight) * values[lower] + weight * values[lower + 1]

@@ -589,27 +589,25 @@ class ActiveSet:
         ``previous`` is the cone-free minimiser (T, N, d) of the instance; ``max_changes``
         bounds the active-set changes from ``warm``.
         """
-        N, T, d = self.system.dims
+        T = self.system.dims[1]
         deadline = paths.deadline(options)
         q = self.system.linear_term(instance)
         l0 = instance.segment_length
         cone_free = previous[1:T - 1].ravel()
-        violated = np.linalg.norm(self.system.segments(cone_free), axis=1) > l0
+        violated, quick = self.cold(previous, l0)
         starts = []
         if warm is not None:
             trajectory, multipliers = warm
             starts.append((trajectory[1:T - 1].ravel(), multipliers > 0.0, multipliers,
                            max_changes))
-        # Cold, the active set grows from the cones the cone-free minimiser violates: quick
-        # where they are few or on few nodes (the ends, say), slow where most bind.
-        share = self.system.touched(violated).mean()
-        if share <= COLD_FRACTION or (N * T <= COLD_SIZE and violated.mean() <= COLD_FRACTION):
+        if quick:
             starts.append((cone_free, violated, np.zeros(len(violated)), MAX_CHANGES))
             reason = 'no start'
         else:
             reason = (f'no warm start, and the cone-free minimiser violates '
-                      f'{100 * violated.mean():.0f} % of the cones, on {100 * share:.0f} % of '
-                      'the nodes: left to the interior-point path')
+                      f'{100 * violated.mean():.0f} % of the cones, on '
+                      f'{100 * self.system.touched(violated).mean():.0f} % of the nodes: left '
+                      'to the interior-point path')
         for x, active, multipliers, changes in starts:
             x, lam, reason = touched_newton(self.system, cone_free, x, q, l0, active,
                                             multipliers, deadline, changes)
@@ -620,6 +618,20 @@ class ActiveSet:
                 return PathOutcome(None, Status.TIME_LIMIT,
                                    'a solver limit, time_limit, was hit')
         return PathOutcome(None, Status.NOT_CERTIFIED, reason)
+
+    def cold(self, cone_free, segment_length):
+        """
+        Return (the cones the cone-free minimiser violates, whether a cold start is quick).
+
+        Cold, the active set grows from those cones: quick where they are few or on few nodes
+        (the ends, say), slow where most bind. ``cone_free`` is the minimiser (T, N, d).
+        """
+        N, T, _ = self.system.dims
+        violated = np.linalg.norm(self.system.segments(cone_free[1:T - 1].ravel()),
+                                  axis=1) > segment_length
+        share = self.system.touched(violated).mean()
+        return violated, bool(share <= COLD_FRACTION or (
+            N * T <= COLD_SIZE and violated.mean() <= COLD_FRACTION))
 
 
 def certified(system, instance, outcome, cone_free, polish=True):

@@ -234,7 +234,8 @@ class ScopeProblem:
             if outcome.status is Status.OPTIMAL:
                 return self._result(outcome, given, frame, 'closed_form', False, began)
         changes = kkt.MAX_CHANGES
-        if warm is None and 'active_set' in names:
+        if (warm is None and 'active_set' in names
+                and not self.path('active_set').cold(cone_free, instance.segment_length)[1]):
             warm = self.coarse_start(instance, solver_options)
             changes = COARSE_CHANGES
         compiled = False

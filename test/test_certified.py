@@ -258,10 +258,14 @@ def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch, kin
 
 def test_chord_steps_on_the_kept_factor_go_on_through_a_stalled_step(monkeypatch):
     # Here the second chord step on the kept factor cuts the residual only threefold (at
-    # 5e-10) and the third takes it to rounding level: a factor judged step by step would be
+    # 5e-10) and the third takes it to rounding level: a factor judged step by step is
     # renewed for nothing.
-    _, counts = warm_and_forgotten(monkeypatch, 'stretched', 50, 40)
-    assert counts[0] == 0
+    from scope_ros.core import kkt
+    _, over_three = warm_and_forgotten(monkeypatch, 'stretched', 50, 40)
+    monkeypatch.setattr(kkt, 'CHORD_WINDOW', 1)
+    monkeypatch.setattr(kkt, 'CHORD_RATE', 0.1)
+    _, step_by_step = warm_and_forgotten(monkeypatch, 'stretched', 50, 40)
+    assert over_three[0] < step_by_step[0]
 
 
 @pytest.mark.parametrize('offset', (0.0, 100.0, 1e4))
@@ -362,9 +366,10 @@ def test_an_interior_point_run_whose_late_newton_matrix_breaks_down_is_polished(
 
 def test_a_cold_plan_starts_newton_from_the_plan_with_a_third_of_the_steps():
     # No warm start, many binding cones, T >= 30: the coarse plan's shapes and multipliers,
-    # interpolated, start Newton (the interior-point method answered before).
+    # interpolated, start Newton (the interior-point method answered before). At this size
+    # the multipliers must be on the fine plan's scale for Newton to settle in time.
     from scope_ros.tools.active_cones import instance
-    N, T = 50, 40
+    N, T = 100, 100
     start, target, guide = instance('longer middle', N, T)
     planner = core.Planner()
     cold = planner.plan(start, target, T, guide=guide, w_guide=10.0)
@@ -383,3 +388,50 @@ def test_the_coarse_plan_is_resampled_linearly_in_time():
     fine = np.linspace(0.0, 1.0, 34)
     expected = np.stack([1.0 + 2.0 * fine, -3.0 * fine], axis=1)[:, None, :] * [[1.0], [0.5]]
     np.testing.assert_allclose(_resample(values, 34), expected, rtol=0, atol=1e-14)
+
+
+def test_the_coarse_plan_and_the_paths_share_the_plans_time_limit(monkeypatch):
+    from scope_ros.core import problem
+    from scope_ros.tools.active_cones import instance
+    N, T = 100, 100
+    start, target, guide = instance('longer middle', N, T)
+    limits = []
+    real = problem.ScopeProblem.solve
+
+    def spy(self, *args, **options):
+        limits.append((self.dims[1], options.get('time_limit')))
+        return real(self, *args, **options)
+    monkeypatch.setattr(problem.ScopeProblem, 'solve', spy)
+    planner = core.Planner()
+    assert planner.plan(start, target, T, guide=guide, w_guide=10.0, time_limit=60.0).success
+    # 100 steps, then the coarse plans of 34 and 12, each given what is left.
+    assert [steps for steps, _ in limits] == [100, 34, 12]
+    assert 60.0 == limits[0][1] > limits[1][1] > limits[2][1]
+    # Where the time runs out in the coarse plan (its limit cut to 1 ns here), the plan ends
+    # there: no fine path starts with a limit of its own (they used to).
+
+    def cut(self, *args, **options):
+        if self.dims[1] == 34:
+            options['time_limit'] = 1e-9
+        return real(self, *args, **options)
+    monkeypatch.setattr(problem.ScopeProblem, 'solve', cut)
+    fine = []
+    for path in ('active_set', 'interior', 'conic'):
+        solver = planner.problem(N, T, 2, 1.0, 10.0).path(path)
+        monkeypatch.setattr(solver, 'solve', lambda *a, _real=solver.solve, **k: fine.append(1)
+                            or _real(*a, **k))
+    planner.problem(N, T, 2, 1.0, 10.0).forget()
+    late = planner.plan(start, target, T, guide=guide, w_guide=10.0, time_limit=60.0)
+    assert late.status is core.Status.TIME_LIMIT and not fine
+
+
+def test_only_the_problem_in_use_keeps_its_newton_factor():
+    # A factor is up to MAX_BAND_BYTES, and the planner caches up to 64 problems.
+    from scope_ros.tools.active_cones import instance
+    planner = core.Planner()
+    for N, T in ((30, 20), (20, 20)):
+        start, target, guide = instance('stretched', N, T)
+        assert planner.plan(start, target, T, guide=guide, w_guide=10.0).success
+    # (Asking for a problem makes it the one in use: the one in use is asked first.)
+    assert planner.problem(20, 20, 2, 1.0, 10.0).system.kept is not None
+    assert planner.problem(30, 20, 2, 1.0, 10.0).system.kept is None

@@ -57,9 +57,10 @@ EARLY_STEPS = 2
 REGULARISATION = 1e-9
 """delta in Newton's regularised KKT system, relative to l0^2 over the Hessian's scale."""
 
-CHORD_RATE = 0.1
+CHORD_RATE = 0.01
 """A Newton factor is reused while every CHORD_WINDOW steps cut the residual at least this
-much, and no step raises it DIVERGENCE-fold above the least it gave."""
+much (a tenth a step, on average), and no step raises it DIVERGENCE-fold above the least it
+gave."""
 
 CHORD_WINDOW = 3
 """See CHORD_RATE: steps on one factor may stall (a warm start's first step on the previous
@@ -509,8 +510,8 @@ class ActiveSetNewton:
             # rounding level has nothing left to gain.
             if residual <= RESIDUAL or (residual <= STALL and residual > 0.5 * best):
                 return x, lam, True
-            # A factor is kept while the steps it gives shrink the residual tenfold every
-            # CHORD_WINDOW steps (the chord method: one solve a step instead of a
+            # A factor is kept while the steps it gives shrink the residual a hundredfold
+            # every CHORD_WINDOW steps (the chord method: one solve a step instead of a
             # factorisation), and near rounding level, where a new factor has nothing left
             # to gain over a chord step.
             if kept is None or (residual > STALL and (
@@ -634,7 +635,7 @@ class ActiveSet:
             N * T <= COLD_SIZE and violated.mean() <= COLD_FRACTION))
 
 
-def certified(system, instance, outcome, cone_free, polish=True):
+def certified(system, instance, outcome, cone_free, polish=True, deadline=None):
     """
     Return ``outcome`` polished by Newton and certified, or refused.
 
@@ -642,6 +643,7 @@ def certified(system, instance, outcome, cone_free, polish=True):
     its objective; a solver's "optimal" alone is not enough. An interior-point answer is off
     by its tolerance: Newton on the cones that bind or nearly bind takes it to the KKT point
     (``polish``), which is kept if it certifies; otherwise the answer as it came is certified.
+    The polish stops at ``deadline`` (a ``time.perf_counter()`` value), if one is given.
     """
     N, T, d = system.dims
     q = system.linear_term(instance)
@@ -659,7 +661,7 @@ def certified(system, instance, outcome, cone_free, polish=True):
         active = (lengths > l0) | ((lengths >= l0 * (1.0 - NEAR_ACTIVE))
                                    & (lam * l0 > l0 - lengths))
         polished, polished_lam, reason = touched_newton(system, cone_free, x, q, l0, active,
-                                                        lam)
+                                                        lam, deadline)
         if reason is None:
             candidate = system.certificate(polished, q, constant, polished_lam, l0, cone_free)
             if candidate.holds(RELATIVE_GAP):

@@ -56,6 +56,11 @@ class Planner:
         """Return the problem for (N, T, d) and the weights, building it once."""
         key = (int(num_points), int(num_steps), int(dimension), float(w_smooth), float(w_guide))
         problem = self._problems.pop(key, None)
+        if self._problems:
+            # Only the problem in use keeps its last Newton factor (up to MAX_BAND_BYTES): a
+            # replan comes back to it, and the cache holds up to cache_size problems. The
+            # last one used before this one is the only other that can hold one.
+            next(reversed(self._problems.values())).forget()
         if problem is None:
             problem = ScopeProblem(*key)
             self.compilations += 1

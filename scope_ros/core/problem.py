@@ -18,7 +18,7 @@ import dataclasses
 import time
 
 import numpy as np
-from scope_ros.core import kkt
+from scope_ros.core import kkt, paths
 from scope_ros.core.closed_form import ClosedForm
 from scope_ros.core.conic import Conic
 from scope_ros.core.instance import make_instance
@@ -236,7 +236,10 @@ class ScopeProblem:
         changes = kkt.MAX_CHANGES
         if (warm is None and 'active_set' in names
                 and not self.path('active_set').cold(cone_free, instance.segment_length)[1]):
-            warm = self.coarse_start(instance, solver_options)
+            options = _remaining(solver_options, began)
+            warm = None if options is None else self.coarse_start(instance, options)
+            if options is None or warm is TIME_UP:
+                return self._result(_time_up(), given, frame, 'active_set', False, began)
             changes = COARSE_CHANGES
         compiled = False
         outcome, used = None, path
@@ -245,11 +248,16 @@ class ScopeProblem:
                 outcome = PathOutcome(None, Status.NOT_CERTIFIED, 'end_cones needs N >= 4: '
                                       'its two end pairs of nodes overlap')
                 break
+            # Every path, and the coarse plan, gets what is left of the plan's time limit.
+            options = _remaining(solver_options, began)
+            if options is None:
+                outcome, used = _time_up(), name
+                break
             solver = self.path(name)
             if name == 'active_set':
-                outcome = solver.solve(instance, solver_options, cone_free, warm, changes)
+                outcome = solver.solve(instance, options, cone_free, warm, changes)
             else:
-                outcome = solver.solve(instance, solver_options, cone_free)
+                outcome = solver.solve(instance, options, cone_free)
             used = name
             compiled |= outcome.compiled
             candidate = (outcome.status in (Status.OPTIMAL, Status.INACCURATE)
@@ -257,7 +265,8 @@ class ScopeProblem:
             if candidate:
                 # active_set's answer is Newton's fixed point already: no polish.
                 outcome = certified(self.system, instance, outcome, cone_free,
-                                    polish=name != 'active_set')
+                                    polish=name != 'active_set',
+                                    deadline=paths.deadline(options))
             # A solver limit hit is the plan's failure, not a reason to start again.
             if outcome.status is Status.OPTIMAL or outcome.status.limit:
                 break
@@ -294,7 +303,8 @@ class ScopeProblem:
         they have at T steps; docs/method.md, section 14), interpolated back to T steps: its
         shapes (feasible: the cones are convex), and its multipliers over the same scale, as
         a warm start's. It is itself planned with ``auto``, so from a coarser one where T' is
-        large enough. None below COARSE_FROM steps or COARSE_FLOPS, or where the coarse plan fails.
+        large enough. None below COARSE_FROM steps or COARSE_FLOPS, or where the coarse plan
+        fails; TIME_UP where it hits a limit of ``options`` (the plan's, what is left of it).
         """
         N, T, d = self.dims
         if T < COARSE_FROM or self.system.factor_flops < COARSE_FLOPS:
@@ -307,6 +317,8 @@ class ScopeProblem:
             instance.start, instance.target, _resample(instance.guide, steps),
             segment_length=instance.segment_length, cable_length=instance.cable_length,
             **options)
+        if coarse.status.limit:
+            return TIME_UP
         if not coarse.success:
             return None
         multipliers = np.zeros((steps, N - 1))
@@ -326,6 +338,28 @@ class ScopeProblem:
                 or np.shape(multipliers) != ((T - 2) * (N - 1),)):
             return None
         return frame.to_local(trajectory), np.asarray(multipliers, dtype=float)
+
+
+TIME_UP = object()
+"""What :meth:`ScopeProblem.coarse_start` returns when the coarse plan hit a solver limit."""
+
+
+def _remaining(options, began):
+    """
+    Return ``options`` with ``time_limit`` what is left of it since ``began``, or None if none.
+
+    Without a (finite) time limit, ``options`` as they are.
+    """
+    limit = options.get('time_limit')
+    if limit is None or not np.isfinite(limit):
+        return options
+    left = began + limit - time.perf_counter()
+    return {**options, 'time_limit': left} if left > 0.0 else None
+
+
+def _time_up():
+    """Return the outcome of a plan whose time limit ran out between its paths."""
+    return PathOutcome(None, Status.TIME_LIMIT, 'a solver limit, time_limit, was hit')
 
 
 def _resample(values, steps):

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.linalg import lapack, solve_banded
 
 from scope_ros.core.conic import QuadraticForm
-from scope_ros.core.operators import path_laplacian
+from scope_ros.core.operators import along_cable_transpose, path_laplacian
 
 SEGMENT_TOLERANCE = 1e-5
 """Stop when every segment is within this (m) of l_s: a length error of at most N - 1 times it."""
@@ -244,11 +244,7 @@ def _along(unit, x):
 
 def _along_transpose(unit, lam):
     """Return C' lambda, (T-2, N, d): -u lambda at each segment's first node, +u at its second."""
-    weighted = unit * lam[..., None]
-    out = np.zeros(unit.shape[:1] + (unit.shape[1] + 1,) + unit.shape[2:])
-    out[:, :-1] -= weighted
-    out[:, 1:] += weighted
-    return out
+    return along_cable_transpose(unit * lam[..., None])
 
 
 def _tridiagonal(n, w_smooth, w_guide):

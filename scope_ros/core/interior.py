@@ -75,7 +75,7 @@ class Interior:
         scale = 1.0 + np.abs(q).max()
         for iteration in range(MAX_ITERATIONS):
             if deadline is not None and time.perf_counter() > deadline:
-                return PathOutcome(None, Status.TIME_LIMIT, 'a solver limit, time_limit, was hit')
+                return paths.time_up()
             r_d = system.gradient(x, q, lam)
             r_p = 0.5 * (np.sum(e * e, axis=1) - l0_squared) + s
             mu = float(lam @ s) / len(s)

@@ -138,6 +138,7 @@ class Part:
         self.h_scale = abs(H).max()
         self.cones = C.shape[0] // d
         self._layout = (nodes, steps, first, step)
+        self._kd = banded.half_bandwidth(d, nodes, steps, len(first) > 0)[0]
         self._band = None
         # The last active-set Newton factor, (part, active set, factor) or None: one kept,
         # for the next warm start (see ActiveSetNewton).
@@ -148,16 +149,12 @@ class Part:
     @property
     def factor_flops(self):
         """Return the floating-point operations of one band Cholesky, size x kd^2."""
-        nodes, steps, first, _ = self._layout
-        kd, _ = banded.half_bandwidth(self.d, nodes, steps, len(first) > 0)
-        return nodes * steps * self.d * kd ** 2
+        return self.H.shape[0] * self._kd ** 2
 
     @property
     def band_bytes(self):
         """Return the size (bytes) of the band of the Newton matrices."""
-        nodes, steps, first, _ = self._layout
-        kd, _ = banded.half_bandwidth(self.d, nodes, steps, len(first) > 0)
-        return 8 * (kd + 1) * nodes * steps * self.d
+        return 8 * (self._kd + 1) * self.H.shape[0]
 
     def segments(self, x):
         """Return every cone's segment e_j, (cones, d)."""
@@ -208,6 +205,7 @@ class KKTSystem(Part):
                          N, n, np.tile(np.arange(N - 1), n), np.repeat(np.arange(n), N - 1))
         self._w = (w_smooth, w_guide)
         self._restricted = {}
+        self.within = (np.ones(N, dtype=bool), np.arange(self.H.shape[0]), np.arange(self.cones))
         # The Hessian's smallest eigenvalue: an end node's (no guide term), 2 w1 times the
         # path Laplacian's smallest, 2 - 2 cos(pi / (n + 1)) (docs/method.md, section 4).
         self.mu = 2.0 * w_smooth * (2.0 - 2.0 * np.cos(np.pi / (T - 1)))
@@ -223,11 +221,7 @@ class KKTSystem(Part):
     def transpose(self, weights):
         """Return C' w for one d-vector w_j per cone (flat, cones x d)."""
         N, T, d = self.dims
-        w = weights.reshape(T - 2, N - 1, d)
-        out = np.zeros((T - 2, N, d))
-        out[:, :-1] -= w
-        out[:, 1:] += w
-        return out.ravel()
+        return operators.along_cable_transpose(weights.reshape(T - 2, N - 1, d)).ravel()
 
     def linear_term(self, instance):
         """Return q of the instance (its start, target and guide)."""
@@ -270,10 +264,7 @@ class KKTSystem(Part):
         if key in self._restricted:
             return self._restricted[key]
         if nodes.all():
-            everything = (self, np.arange(self.H.shape[0]), np.arange(self.cones))
-            self.within = (nodes.copy(),) + everything[1:]
-            self._restricted[key] = everything
-            return everything
+            return (self,) + self.within[1:]
         chosen = np.flatnonzero(nodes)
         x_index = ((np.arange(T - 2)[:, None, None] * N + chosen[None, :, None]) * d
                    + np.arange(d)).ravel()
@@ -379,10 +370,9 @@ def _kept_part(system, nodes, active):
     if kept is None:
         return None, None, None
     part, key, _ = kept
-    within = getattr(part, 'within', None)
-    if within is None:
+    if part.within is None:
         return None, None, None
-    part_nodes, x_index, cone_index = within
+    part_nodes, x_index, cone_index = part.within
     if not part_nodes[nodes].all() or active[cone_index].tobytes() != key:
         return None, None, None
     return part, x_index, cone_index
@@ -583,19 +573,21 @@ class ActiveSet:
     def __init__(self, system):
         self.system = system
 
-    def solve(self, instance, options, previous, warm=None, max_changes=MAX_CHANGES):
+    def solve(self, instance, options, previous, warm=None, max_changes=MAX_CHANGES,
+              cold=None):
         """
         Return the KKT point as a :class:`PathOutcome` (the dispatcher certifies it).
 
         ``previous`` is the cone-free minimiser (T, N, d) of the instance; ``max_changes``
-        bounds the active-set changes from ``warm``.
+        bounds the active-set changes from ``warm``; ``cold`` is :meth:`cold`'s answer for
+        the instance, if the caller has it already.
         """
         T = self.system.dims[1]
         deadline = paths.deadline(options)
         q = self.system.linear_term(instance)
         l0 = instance.segment_length
         cone_free = previous[1:T - 1].ravel()
-        violated, quick = self.cold(previous, l0)
+        violated, quick = self.cold(previous, l0) if cold is None else cold
         starts = []
         if warm is not None:
             trajectory, multipliers = warm
@@ -616,8 +608,7 @@ class ActiveSet:
                 return PathOutcome(instance.trajectory(x), Status.OPTIMAL, 'optimal',
                                    multipliers=lam)
             if reason == 'time_limit':
-                return PathOutcome(None, Status.TIME_LIMIT,
-                                   'a solver limit, time_limit, was hit')
+                return paths.time_up()
         return PathOutcome(None, Status.NOT_CERTIFIED, reason)
 
     def cold(self, cone_free, segment_length):

@@ -75,3 +75,17 @@ def interior_nodes(num_points, num_steps, block=1, sparse_format='csr'):
     """
     pick = sp.kron(sp.identity(num_points, format='csr')[1:num_points - 1], sp.identity(block))
     return sp.kron(sp.identity(num_steps), pick, format=sparse_format)
+
+
+def along_cable_transpose(segments):
+    """
+    Return ``along_cable``'s transpose applied to per-segment values, without forming it.
+
+    ``segments`` (steps, N - 1, ...) hold one value (or vector) per segment; the result
+    (steps, N, ...) has minus each at the segment's first node and plus it at its second.
+
+    """
+    out = np.zeros(segments.shape[:1] + (segments.shape[1] + 1,) + segments.shape[2:])
+    out[:, :-1] -= segments
+    out[:, 1:] += segments
+    return out

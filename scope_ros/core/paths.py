@@ -38,6 +38,11 @@ class PathOutcome:
     multipliers: object = None
 
 
+def time_up():
+    """Return the outcome of a path (or plan) whose time limit ran out."""
+    return PathOutcome(None, Status.TIME_LIMIT, 'a solver limit, time_limit, was hit')
+
+
 def deadline(options):
     """Return the ``time.perf_counter()`` value of ``options['time_limit']``, or None."""
     limit = options.get('time_limit', float('inf'))

@@ -233,13 +233,15 @@ class ScopeProblem:
             outcome = closed_form.solve(instance, solver_options, cone_free)
             if outcome.status is Status.OPTIMAL:
                 return self._result(outcome, given, frame, 'closed_form', False, began)
-        changes = kkt.MAX_CHANGES
-        if (warm is None and 'active_set' in names
-                and not self.path('active_set').cold(cone_free, instance.segment_length)[1]):
+        changes, cold = kkt.MAX_CHANGES, None
+        if warm is None and 'active_set' in names:
+            cold = self.path('active_set').cold(cone_free, instance.segment_length)
+        if cold is not None and not cold[1]:
             options = _remaining(solver_options, began)
             warm = None if options is None else self.coarse_start(instance, options)
             if options is None or warm is TIME_UP:
-                return self._result(_time_up(), given, frame, 'active_set', False, began)
+                return self._result(paths.time_up(), given, frame, 'active_set', False,
+                                    began)
             changes = COARSE_CHANGES
         compiled = False
         outcome, used = None, path
@@ -251,11 +253,11 @@ class ScopeProblem:
             # Every path, and the coarse plan, gets what is left of the plan's time limit.
             options = _remaining(solver_options, began)
             if options is None:
-                outcome, used = _time_up(), name
+                outcome, used = paths.time_up(), name
                 break
             solver = self.path(name)
             if name == 'active_set':
-                outcome = solver.solve(instance, options, cone_free, warm, changes)
+                outcome = solver.solve(instance, options, cone_free, warm, changes, cold)
             else:
                 outcome = solver.solve(instance, options, cone_free)
             used = name
@@ -355,11 +357,6 @@ def _remaining(options, began):
         return options
     left = began + limit - time.perf_counter()
     return {**options, 'time_limit': left} if left > 0.0 else None
-
-
-def _time_up():
-    """Return the outcome of a plan whose time limit ran out between its paths."""
-    return PathOutcome(None, Status.TIME_LIMIT, 'a solver limit, time_limit, was hit')
 
 
 def _resample(values, steps):

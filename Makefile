@@ -1,6 +1,7 @@
 # Two commands do everything on a fresh machine (Debian 12, Python 3.11, PyPI reachable):
 #   make demo   venv + pinned dependencies + colcon build, then the closed-loop demo
 #   make test   the same set-up, then the whole test suite
+#   make test-portable   the numeric tests again on the oldest x86 code paths (run by CI)
 #   make benchmark   the same set-up, then the paper's comparison (BENCH_ARGS=--scaling ...)
 #   make docs        the same set-up, then regenerate docs/ (the demo's figure, benchmark data)
 SHELL := /bin/bash
@@ -12,7 +13,7 @@ export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 SETUP := source install/setup.bash
 
-.PHONY: setup build demo test benchmark docs clean
+.PHONY: setup build demo test test-portable benchmark docs clean
 
 $(VENV)/.installed: requirements.txt
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +31,14 @@ demo: build
 
 test: build
 	$(SETUP) && $(VENV)/bin/python -m pytest test $(PYTEST_ARGS)
+
+# The numeric tests once more with numpy's and OpenBLAS's CPU dispatch pinned to the oldest
+# x86-64 kernels (no AVX2, FMA3 or AVX-512): a tolerance that holds only on one machine's
+# rounding fails here too (docs/testing.md).
+PORTABLE_CPU := NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR" \
+	OPENBLAS_CORETYPE=Sandybridge
+test-portable: build
+	$(SETUP) && $(PORTABLE_CPU) $(VENV)/bin/python -m pytest test -m numeric $(PYTEST_ARGS)
 
 benchmark: build
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark $(BENCH_ARGS)

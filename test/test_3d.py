@@ -1,5 +1,6 @@
 """Planning in space (dimension 3): the core, the angle guide, the nodes and the mock."""
 
+from bounds import closed_form_error
 from helpers import at_rest_within, Loop, make_planner
 import numpy as np
 import pytest
@@ -10,6 +11,8 @@ from scope_ros.ros import messages
 from scope_ros.ros.mock_gripper_node import MockGripperNode
 from scope_ros.sim import tasks
 
+pytestmark = pytest.mark.numeric
+
 
 def test_scope_in_space_is_the_interpolation_and_the_refinement_keeps_lengths():
     start, target = tasks.task_3d('QSW->HSW tilted')
@@ -19,7 +22,7 @@ def test_scope_in_space_is_the_interpolation_and_the_refinement_keeps_lengths():
     assert result.success and result.trajectory.shape == (12, 20, 3)
     s = np.linspace(0, 1, 12)[:, None, None]
     np.testing.assert_allclose(result.trajectory, (1 - s) * start + s * target, rtol=0,
-                               atol=1e-14)
+                               atol=closed_form_error(12, 1.0, 0.1, np.abs(start).max()))
     refined = core.plan_inextensible(start, target, 12, guide='angle')
     assert refined.success and refined.max_length_error < 1e-3 < result.max_length_error
 

@@ -3,6 +3,8 @@
 import collections
 import csv
 
+from bounds import (assert_same_optimum, certified_radius, CLARABEL_GAP, clarabel_radius,
+                    gap_radius, POSITION_FLOOR)
 from helpers import random_shape
 import numpy as np
 import pytest
@@ -13,6 +15,8 @@ from scope_ros.baseline import energy_method
 from scope_ros.core import guides, shapes, Status
 from scope_ros.sim import tasks
 from scope_ros.tools import benchmark
+
+pytestmark = pytest.mark.numeric
 
 
 def test_the_rod_energy_gradient_matches_finite_differences():
@@ -81,10 +85,11 @@ def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances
         full = planner.plan(start, target, t, guide=guide, w_guide=w_guide, path='full')
         plain = reference_scope(start, target, guide, 1.0, w_guide, ours.segment_length)
         assert ours.success and full.success and plain is not None, trial
-        # The plain interior-point answer is off by about sqrt(its gap) (see
-        # CLARABEL_SETTINGS); two certified answers agree to their certified bounds.
-        np.testing.assert_allclose(ours.trajectory, plain, atol=3e-5, err_msg=str(trial))
-        np.testing.assert_allclose(ours.trajectory, full.trajectory, atol=1e-9)
+        # The plain interior-point answer is within its stopping rule's radius of the
+        # optimum, ours within its certificate's; two certified answers agree to theirs.
+        tolerance = clarabel_radius(plain, guide, 1.0, w_guide) + certified_radius(ours)
+        assert np.abs(ours.trajectory - plain).max() <= tolerance, trial
+        assert_same_optimum(ours, full, guide, 1.0, w_guide)
         lengths = shapes.segment_lengths(ours.trajectory)
         assert lengths.max() <= ours.segment_length * (1 + 1e-6)
         active += bool(np.any(lengths[1:-1] > ours.segment_length * (1 - 1e-5)))
@@ -118,7 +123,10 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
         if r['method'].startswith('SCOPE inextensible'):
             assert float(r['max_length_error_m']) < 1e-3
         elif r['method'].startswith('SCOPE'):
-            assert float(r['diff_vs_plain_m']) < 1e-5 and float(r['final_error_max_m']) < 1e-9
+            # Plain cvxpy stops at Clarabel's 1e-10 gap: at most its radius off (the benchmark's
+            # answers here are the closed form, exact).
+            radius = gap_radius(CLARABEL_GAP, int(r['T']))
+            assert float(r['diff_vs_plain_m']) <= radius and float(r['final_error_max_m']) == 0
             # Faithful SCOPE compresses the cable: the table shows it.
             assert float(r['max_length_error_m']) > 1e-3
     assert 'paper: time (s)' in (tmp_path / 'results.md').read_text()
@@ -152,7 +160,7 @@ def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits()
         conic = problem.solve(start, target, guide, path='conic')
         full = problem.solve(start, target, guide, path='full')
         assert conic.success and conic.compiled == (trial == 0), conic.status
-        np.testing.assert_allclose(conic.trajectory, full.trajectory, atol=3e-5)
+        assert_same_optimum(conic, full, guide, 1.0, 5.0)
     limited = problem.solve(start, target, guide, path='conic', max_iter=1)
     assert not limited.success and limited.trajectory is None
     assert limited.status is Status.ITERATION_LIMIT
@@ -165,9 +173,13 @@ def test_the_active_cone_benchmark_measures_certified_answers_beside_clarabel():
     assert [r['kind'] for r in rows] == ['stretched', 'longer middle']
     for r in rows:
         assert r['binding'] > 0 and r['cold_gap'] >= 0.0
-        # Warm and conic answers are certified: they agree with the cold one to rounding;
-        # Clarabel alone and plain cvxpy stop at their tolerances.
-        assert r['warm_error'] <= 1e-12 and r['conic_error'] <= 1e-12
+        # Warm and conic answers are certified: they agree with the cold one within the
+        # radii of their gaps (over L); Clarabel alone and plain cvxpy stop at their
+        # tolerances.
+        cold = gap_radius(r['cold_gap'], r['T'])
+        for kind in ('warm', 'conic'):
+            radius = (cold + gap_radius(r[f'{kind}_gap'], r['T'])) / r['cable_length']
+            assert r[f'{kind}_error'] <= max(radius, POSITION_FLOOR), kind
         assert r['warm_path'] == 'active_set'
         assert r['plain_error'] < 1e-3 and np.isfinite(r['clarabel_error'])
     table = active_cones.markdown(rows)

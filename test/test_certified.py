@@ -6,6 +6,8 @@ objective's gradient written out in numpy, and the problem as the paper writes i
 (test/reference.py) solved by a second solver, ECOS.
 """
 
+from bounds import (assert_same_optimum, certified_radius, closed_form_error, EPS,
+                    POSITION_FLOOR, RELATIVE_GAP, solve_error)
 from helpers import random_shape
 from hypothesis import given, settings, strategies as st
 import numpy as np
@@ -15,7 +17,12 @@ from scope_ros import core
 from scope_ros.core import guides, shapes
 from scope_ros.sim import tasks
 
+pytestmark = pytest.mark.numeric
+
 PATHS = ('auto', 'interior', 'conic')
+
+FEASIBILITY = 1e-9
+"""A certified answer's largest excess over a cone, relative to l0 (the package's rule)."""
 
 
 def kkt_residuals(trajectory, guide, w_smooth, w_guide, segment_length, multipliers):
@@ -69,14 +76,23 @@ def test_answers_with_binding_cones_meet_the_kkt_conditions_and_beat_ecos(path):
         l0, L = result.segment_length, result.cable_length
         p = result.trajectory
         value = objective(p, guide, 1.0, w_guide)
-        assert 0.0 <= result.gap <= 1e-9 * value
+        assert 0.0 <= result.gap <= RELATIVE_GAP * value
         stationarity, excess, complementarity, least = kkt_residuals(
             p, guide, 1.0, w_guide, l0, result.multipliers)
-        # The gradient's terms are of order w L / N: residuals are at rounding level of them.
-        scale = (1.0 + w_guide + result.multipliers.max()) * L
-        assert stationarity <= 1e-10 * scale, trial
-        assert excess <= 1e-12 * L and least >= 0.0, trial
-        assert complementarity <= 1e-12 * result.multipliers.max() * l0 ** 2 + 1e-300, trial
+        # What the certificate implies (docs/testing.md): its gap bounds 1/2 r' H_lam^-1 r
+        # for the Lagrangian's gradient r, hence |r|^2 <= 2 gap lambda_max(H_lam), and
+        # lambda_max(H_lam) <= 8 w1 + 2 w2 + 4 max lam (Gershgorin); the gap also bounds
+        # sum lam_j (l0^2 - |e_j|^2) / 2, and a feasible answer exceeds no cone by more than
+        # FEASIBILITY l0.
+        # A closed form's gap is 0 (exact arithmetic): its rounding, delta per coordinate,
+        # leaves a gradient of at most lambda_max |delta|.
+        lam_max = result.multipliers.max()
+        largest = 8.0 + 2.0 * w_guide + 4.0 * lam_max
+        rounding = largest * np.sqrt(p.size) * closed_form_error(
+            len(p), 1.0, w_guide, np.abs(p).max())
+        assert stationarity <= np.sqrt(2.0 * result.gap * largest) + rounding, trial
+        assert excess <= FEASIBILITY * l0 and least >= 0.0, trial
+        assert complementarity <= result.gap + FEASIBILITY * lam_max * l0 ** 2, trial
         binding += int(np.sum(result.multipliers > 0.0))
         # ECOS, on the problem as the paper writes it: no better than the certified answer.
         ecos = reference_scope(start, target, guide, 1.0, w_guide, l0, solver='ECOS')
@@ -121,14 +137,17 @@ def test_the_banded_newton_matrix_solves_as_the_matrix_written_out(dims):
     alpha, beta = rng.uniform(0.0, 5.0, cones), rng.uniform(0.0, 1e3, cones)
     e = rng.normal(size=(cones, d))
     rhs = rng.normal(size=(T - 2) * N * d)
+
+    def assert_solves(K, solved, rhs):
+        # Both solves are backward stable: each within solve_error(K) of the exact answer.
+        expected = np.linalg.solve(K, rhs)
+        bound = 2.0 * solve_error(K) * np.linalg.norm(expected)
+        assert np.abs(solved - expected).max() <= bound
     K = dense_newton_matrix(N, T, d, 1.5, 7.0, alpha, beta, e)
-    expected = np.linalg.solve(K, rhs)
-    solved = system.factor(alpha, beta, e).solve(rhs)
-    assert np.abs(solved - expected).max() <= 1e-10 * np.abs(expected).max()
+    assert_solves(K, system.factor(alpha, beta, e).solve(rhs), rhs)
     # The Lagrangian's Hessian alone (the certificate's): beta = 0.
-    expected = np.linalg.solve(dense_newton_matrix(N, T, d, 1.5, 7.0, alpha, 0 * beta, e), rhs)
-    assert np.abs(system.factor(alpha).solve(rhs) - expected).max() <= (
-        1e-10 * np.abs(expected).max())
+    assert_solves(dense_newton_matrix(N, T, d, 1.5, 7.0, alpha, 0 * beta, e),
+                  system.factor(alpha).solve(rhs), rhs)
     # On some nodes alone: the written-out matrix's rows and columns of those nodes.
     nodes = np.ones(N, dtype=bool)
     nodes[1] = False
@@ -137,9 +156,8 @@ def test_the_banded_newton_matrix_solves_as_the_matrix_written_out(dims):
     inside[cone_index] = True
     K = dense_newton_matrix(N, T, d, 1.5, 7.0, np.where(inside, alpha, 0.0),
                             np.where(inside, beta, 0.0), e)[np.ix_(x_index, x_index)]
-    expected = np.linalg.solve(K, rhs[x_index])
-    solved = part.factor(alpha[cone_index], beta[cone_index], e[cone_index]).solve(rhs[x_index])
-    assert np.abs(solved - expected).max() <= 1e-10 * np.abs(expected).max()
+    assert_solves(K, part.factor(alpha[cone_index], beta[cone_index], e[cone_index]).solve(
+        rhs[x_index]), rhs[x_index])
 
 
 def test_the_certificate_bounds_the_distance_of_a_perturbed_answer_from_the_optimum():
@@ -194,7 +212,10 @@ def test_position_and_scale_do_not_change_the_answer(path, offset, length):
                       guide=guide * scale + offset, w_guide=10.0, path=path)
     assert moved.success, moved.reason
     expected = reference.trajectory * scale + np.asarray(offset)
-    assert np.abs(moved.trajectory - expected).max() <= 1e-6 * moved.cable_length
+    # Both certified: each within its gap's radius of the optimum (the reference's scaled).
+    tolerance = max(certified_radius(reference) * scale + certified_radius(moved),
+                    POSITION_FLOOR * moved.cable_length)
+    assert np.abs(moved.trajectory - expected).max() <= tolerance
     # The objective is quadratic in positions: it and its gap scale as the length squared.
     assert moved.gap <= 1e-9 * objective(moved.trajectory, guide * scale + offset, 1.0, 10.0)
 
@@ -207,8 +228,7 @@ def test_a_warm_started_answer_equals_the_cold_one():
     cold = core.plan(start, moved, len(guide), guide=guide2, w_guide=10.0)
     warm = core.plan(start, moved, len(guide), guide=guide2, w_guide=10.0, warm_start=first)
     assert cold.success and warm.success and warm.solve_path == 'active_set'
-    np.testing.assert_allclose(warm.trajectory, cold.trajectory, rtol=0,
-                               atol=1e-12 * cold.cable_length)
+    assert_same_optimum(warm, cold, guide2, 1.0, 10.0)
 
 
 def warm_and_forgotten(monkeypatch, kind, N, T):
@@ -238,8 +258,7 @@ def warm_and_forgotten(monkeypatch, kind, N, T):
         counts.append(len(factorised))
     kept, forgotten = plans
     assert kept.success and forgotten.success and kept.solve_path == 'active_set'
-    np.testing.assert_allclose(kept.trajectory, forgotten.trajectory, rtol=0,
-                               atol=1e-12 * kept.cable_length)
+    assert_same_optimum(kept, forgotten, guide2, 1.0, 10.0)
     return plans, counts
 
 
@@ -256,16 +275,19 @@ def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch, kin
     assert counts[0] < counts[1]
 
 
-def test_chord_steps_on_the_kept_factor_go_on_through_a_stalled_step(monkeypatch):
-    # Here the second chord step on the kept factor cuts the residual only threefold (at
-    # 5e-10) and the third takes it to rounding level: a factor judged step by step is
-    # renewed for nothing.
-    from scope_ros.core import kkt
-    _, over_three = warm_and_forgotten(monkeypatch, 'stretched', 50, 40)
-    monkeypatch.setattr(kkt, 'CHORD_WINDOW', 1)
-    monkeypatch.setattr(kkt, 'CHORD_RATE', 0.1)
-    _, step_by_step = warm_and_forgotten(monkeypatch, 'stretched', 50, 40)
-    assert over_three[0] < step_by_step[0]
+def test_chord_steps_on_a_kept_factor_go_on_through_a_stalled_step():
+    # A chord step on a kept factor may stall (a threefold cut, on the taut cable's nearly
+    # dependent cones) and the next drop the residual a thousandfold: the factor is judged
+    # over three steps, so the stall alone does not renew it.
+    from scope_ros.core.kkt import chord_expired
+    assert not chord_expired([1e-4], 3e-5)                  # stalled, kept
+    assert not chord_expired([1e-4, 3e-5], 2e-8)            # and it pays off
+    # Three steps that do not cut it a hundredfold, or a step that diverges, renew it.
+    assert chord_expired([1e-4, 5e-5, 3e-5], 2e-6)
+    assert not chord_expired([1e-4, 5e-5, 3e-5], 5e-7)
+    assert chord_expired([1e-4, 1e-6], 2e-5)
+    # Near rounding level nothing is renewed: a new factor has nothing left to gain.
+    assert not chord_expired([1e-4, 9e-11], 9e-11)
 
 
 @pytest.mark.parametrize('offset', (0.0, 100.0, 1e4))
@@ -280,10 +302,11 @@ def test_the_minimal_reproduction_gives_the_optimum(offset):
                        w_smooth=w1, w_guide=w2)
     assert result.success
     value = objective(result.trajectory - o, guide, w1, w2)
-    assert value == pytest.approx(3.6732e-07, rel=1e-4)
-    # And to all its digits: ECOS on the problem as written, at the origin.
+    # ECOS on the problem as written, at the origin: its objective is within its absolute
+    # and relative tolerances (1e-12, 1e-10) of the optimum, ours within our gap.
     ecos = reference_scope(start, target, guide, w1, w2, l0, solver='ECOS')
-    assert value == pytest.approx(objective(ecos, guide, w1, w2), rel=1e-6)
+    assert value == pytest.approx(objective(ecos, guide, w1, w2),
+                                  rel=0, abs=result.gap + 1e-12 + 1e-10 * value)
 
 
 def test_the_inextensible_refinement_returns_a_status_where_it_used_to_raise():
@@ -359,9 +382,7 @@ def test_an_interior_point_run_whose_late_newton_matrix_breaks_down_is_polished(
     interior = planner.plan(start, target, T, guide=guide, w_guide=300.0, path='interior')
     conic = planner.plan(start, target, T, guide=guide, w_guide=300.0, path='conic')
     assert interior.success, interior.reason
-    assert interior.gap <= 1e-9 * objective(interior.trajectory, guide, 1.0, 300.0)
-    np.testing.assert_allclose(interior.trajectory, conic.trajectory, rtol=0,
-                               atol=1e-9 * interior.cable_length)
+    assert_same_optimum(interior, conic, guide, 1.0, 300.0)
 
 
 def test_a_cold_plan_starts_newton_from_the_plan_with_a_third_of_the_steps():
@@ -376,9 +397,7 @@ def test_a_cold_plan_starts_newton_from_the_plan_with_a_third_of_the_steps():
     interior = planner.plan(start, target, T, guide=guide, w_guide=10.0, path='interior')
     assert cold.success and cold.solve_path == 'active_set', cold.reason
     assert int(np.sum(cold.multipliers > 0.0)) > 100
-    assert cold.gap <= 1e-9 * objective(cold.trajectory, guide, 1.0, 10.0)
-    np.testing.assert_allclose(cold.trajectory, interior.trajectory, rtol=0,
-                               atol=1e-9 * cold.cable_length)
+    assert_same_optimum(cold, interior, guide, 1.0, 10.0)
 
 
 def test_the_coarse_plan_is_resampled_linearly_in_time():
@@ -387,7 +406,9 @@ def test_the_coarse_plan_is_resampled_linearly_in_time():
     values = np.stack([1.0 + 2.0 * times, -3.0 * times], axis=1)[:, None, :] * [[1.0], [0.5]]
     fine = np.linspace(0.0, 1.0, 34)
     expected = np.stack([1.0 + 2.0 * fine, -3.0 * fine], axis=1)[:, None, :] * [[1.0], [0.5]]
-    np.testing.assert_allclose(_resample(values, 34), expected, rtol=0, atol=1e-14)
+    # Two products of numbers of order 1 per entry: a few roundings.
+    np.testing.assert_allclose(_resample(values, 34), expected, rtol=0,
+                               atol=4 * EPS * np.abs(values).max())
 
 
 def test_the_coarse_plan_and_the_paths_share_the_plans_time_limit(monkeypatch):

@@ -1,5 +1,6 @@
 """The core library without ROS: shapes, benchmark tasks, requests, the SCOPE problem."""
 
+from bounds import closed_form_error
 import numpy as np
 import pytest
 from reference import unconstrained_minimiser
@@ -7,6 +8,8 @@ from scope_ros import core
 from scope_ros.core import PlanningError, request, shapes, Status
 from scope_ros.core.shapes import ShapeError
 from scope_ros.sim import tasks
+
+pytestmark = pytest.mark.numeric
 
 
 def test_resample_keeps_ends_and_spaces_nodes_at_equal_arc_length():
@@ -102,11 +105,14 @@ def test_with_the_linear_guide_the_optimum_is_the_linear_interpolation(name):
     s = np.linspace(0.0, 1.0, 20)[:, None, None]
     interpolation = (1.0 - s) * start + s * target
     # The closed form is exact: only rounding separates it from the interpolation.
-    np.testing.assert_allclose(result.trajectory, interpolation, rtol=0, atol=1e-14)
-    # The paper's 'max error' of faithful SCOPE is that interpolation's compression.
+    rounding = closed_form_error(20, 1.0, 0.1, max(np.abs(start).max(), np.abs(target).max()))
+    np.testing.assert_allclose(result.trajectory, interpolation, rtol=0, atol=rounding)
+    # The paper's 'max error' of faithful SCOPE is that interpolation's compression: 19
+    # segments, each off by at most twice the nodes' rounding.
     lengths = np.linalg.norm(np.diff(interpolation, axis=1), axis=-1).sum(axis=1)
     compression = np.abs(lengths - np.linalg.norm(np.diff(start, axis=0), axis=-1).sum())
-    assert result.max_length_error == pytest.approx(compression.max(), rel=0, abs=1e-14)
+    assert result.max_length_error == pytest.approx(compression.max(), rel=0,
+                                                    abs=2 * 19 * 2 * rounding)
 
 
 def test_a_feasible_guide_gives_the_unconstrained_minimiser():
@@ -121,7 +127,9 @@ def test_a_feasible_guide_gives_the_unconstrained_minimiser():
     expected = unconstrained_minimiser(start, target, guide, 1.0, 2.0)
     assert shapes.segment_lengths(expected).max() < l0
     # Two direct solves of the same linear systems: they differ by rounding only.
-    np.testing.assert_allclose(result.trajectory, expected, rtol=0, atol=1e-12)
+    scale = max(np.abs(start).max(), np.abs(target).max(), np.abs(guide).max())
+    np.testing.assert_allclose(result.trajectory, expected, rtol=0,
+                               atol=2 * closed_form_error(12, 1.0, 2.0, scale))
 
 
 def test_an_infeasible_guide_activates_the_cones_and_the_solution_respects_them():

@@ -8,6 +8,8 @@ from scope_ros.sim import execution, tasks
 from scope_ros.sim.cable_model import ElasticRod, GripperPose
 from scope_ros.sim.gripper_sim import MockGripper, SIDES
 
+pytestmark = pytest.mark.numeric
+
 
 def straight(num_points=10, length=0.7):
     return np.column_stack([np.linspace(0.0, length, num_points), np.zeros(num_points)])

@@ -7,6 +7,8 @@ from scope_ros.core.shapes import shape_at
 from scope_ros.sim import tasks
 from scope_ros.sim.gripper_sim import MockGripper, SIDES
 
+pytestmark = pytest.mark.numeric
+
 STEP_NS = 100_000_000
 
 
@@ -107,6 +109,11 @@ def test_waypoints_wait_for_their_plan_and_stale_ones_are_dropped():
     sim.advance(0.1)
     assert sim.progress == 2
     np.testing.assert_allclose(sim.shape, trajectory[2])
+    # Dropped, not kept waiting: the next waypoint of this plan is followed.
+    send(sim, trajectory, 3, stamp_ns=10 * STEP_NS)
+    sim.advance(0.1)
+    assert sim.progress == 3
+    np.testing.assert_allclose(sim.shape, trajectory[3])
 
 
 def test_a_plan_for_another_cable_is_refused():

@@ -1,5 +1,6 @@
 """The inextensible refinement: every segment at its length, start and target hard."""
 
+import collections
 import types
 
 import numpy as np
@@ -7,6 +8,8 @@ import pytest
 from scope_ros import core
 from scope_ros.core import guides, inextensible, shapes, Status
 from scope_ros.sim import tasks
+
+pytestmark = pytest.mark.numeric
 
 
 @pytest.mark.parametrize('name', tuple(tasks.TASKS))
@@ -28,12 +31,25 @@ def test_the_refinement_makes_every_segment_its_length(name):
 
 
 def test_the_banded_schur_step_equals_the_conjugate_gradient_step(monkeypatch):
+    # Which step solves is counted: the band's LAPACK Cholesky, or conjugate gradients.
+    ran = collections.Counter()
+    band_cholesky, cg_step = inextensible.lapack.dpbtrf, inextensible.InextensibleProblem._step_cg
+    monkeypatch.setattr(inextensible, 'lapack', types.SimpleNamespace(
+        dpbtrf=lambda *a, **k: ran.update(['band']) or band_cholesky(*a, **k),
+        dpbtrs=inextensible.lapack.dpbtrs))
+    monkeypatch.setattr(inextensible.InextensibleProblem, '_step_cg',
+                        lambda *a, **k: ran.update(['cg']) or cg_step(*a, **k))
     start, target = tasks.task('U->QSW', 12)
     dense = core.Planner().plan_inextensible(start, target, 9)
+    assert ran['band'] > 0 and ran['cg'] == 0
+    ran.clear()
     monkeypatch.setattr(inextensible, 'BAND_LIMIT', 0)
     sparse = core.Planner().plan_inextensible(start, target, 9)
+    assert ran['cg'] > 0 and ran['band'] == 0
     assert dense.success and sparse.success
-    np.testing.assert_allclose(dense.trajectory, sparse.trajectory, atol=1e-10)
+    # Each stops within SEGMENT_TOLERANCE of the lengths: judged at ten times that.
+    np.testing.assert_allclose(dense.trajectory, sparse.trajectory, rtol=0,
+                               atol=10 * inextensible.SEGMENT_TOLERANCE)
 
 
 def test_a_refinement_that_cannot_converge_is_a_failure():

@@ -10,6 +10,8 @@ from scope_ros.sim import tasks
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+pytestmark = pytest.mark.numeric
+
 STAMP = 1_797_000_000_123_456_789
 
 

@@ -7,7 +7,12 @@ from scope_ros.physical import PhysicalPlanner
 from scope_ros.rod.clamped import ClampedRod
 from scope_ros.sim import execution, tasks
 
+pytestmark = pytest.mark.numeric
+
 STRETCH, BEND = 4.8491e3, 0.0447
+
+FORCE_TOLERANCE = 1e-9
+"""The planner's equilibria: no free node feels more than this x k_s (its stated rule)."""
 
 
 def rod_energy(nodes, rest):
@@ -122,8 +127,17 @@ def independent_execution(trajectory, start, subdivisions=3, substeps=10):
 
     Nodes are complex numbers, turning angles the angles of consecutive segments' ratios, and
     each quasi-static increment is a quasi-Newton minimisation (L-BFGS-B) of the energy over
-    the free nodes from the last shape: another formulation and another solver than the
-    planner's banded Newton.
+    the free nodes from the last shape, polished at each planned step by Newton's method on a
+    Hessian of central differences of the gradient: another formulation and other solvers
+    than the planner's banded Newton.
+
+    Returns
+    -------
+    tuple
+        The shapes (T, N, 2) at every step; for each step, how far (m) its answer may be from
+        the equilibrium it approximates, |gradient| / the Hessian's smallest eigenvalue
+        (the energy is strongly convex near a stable equilibrium); and that eigenvalue (N/m).
+
     """
     from scipy.optimize import minimize
     s = subdivisions
@@ -134,6 +148,7 @@ def independent_execution(trajectory, start, subdivisions=3, substeps=10):
     z = np.concatenate([(start[:-1, None, 0] + 1j * start[:-1, None, 1])
                         + fraction * np.diff(start[:, 0] + 1j * start[:, 1])[:, None],
                         [[start[-1, 0] + 1j * start[-1, 1]]]], axis=None)
+    free_nodes = slice(s + 1, size - s - 1)
 
     def clamp(z, left, left_yaw, right, right_yaw):
         z = z.copy()
@@ -143,7 +158,7 @@ def independent_execution(trajectory, start, subdivisions=3, substeps=10):
 
     def energy(free, z):
         z = z.copy()
-        z[s + 1:size - s - 1] = free[0::2] + 1j * free[1::2]
+        z[free_nodes] = free[0::2] + 1j * free[1::2]
         e = np.diff(z)
         stretch = np.abs(e) - rest
         turn = np.angle(e[1:] / e[:-1])
@@ -155,41 +170,70 @@ def independent_execution(trajectory, start, subdivisions=3, substeps=10):
         grad = np.zeros(size, complex)
         grad[:-1] -= d_e
         grad[1:] += d_e
-        grad = grad[s + 1:size - s - 1]
+        grad = grad[free_nodes]
         value = 0.5 * k_s * stretch @ stretch + 0.5 * k_b * turn @ turn
         return value, np.column_stack([grad.real, grad.imag]).ravel()
+
+    def hessian(free, z, h=1e-8):
+        columns = []
+        for k in range(len(free)):
+            step = np.zeros(len(free))
+            step[k] = h
+            columns.append((energy(free + step, z)[1] - energy(free - step, z)[1]) / (2 * h))
+        matrix = np.array(columns)
+        return 0.5 * (matrix + matrix.T)
+
+    def polished(free, z):
+        # Newton on the differenced Hessian until the force stops falling.
+        force = np.linalg.norm(energy(free, z)[1])
+        for _ in range(4):
+            trial = free - np.linalg.solve(hessian(free, z), energy(free, z)[1])
+            trial_force = np.linalg.norm(energy(trial, z)[1])
+            if not trial_force < force:
+                break
+            free, force = trial, trial_force
+        return free, force, float(np.linalg.eigvalsh(hessian(free, z))[0])
 
     ends = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
     ends = ends[..., 0] + 1j * ends[..., 1]
     yaws = np.angle(np.stack([trajectory[:, 1] - trajectory[:, 0],
                               trajectory[:, -1] - trajectory[:, -2]], axis=1) @ [1, 1j])
     yaws = np.unwrap(yaws, axis=0)
-    executed = []
+    executed, bounds, stiffness = [], [], []
     for t in range(len(trajectory)):
         for k in range(1 if t == 0 else substeps):
             a = 1.0 if t == 0 else (k + 1) / substeps
             pose = (ends[max(t - 1, 0)] * (1 - a) + ends[t] * a,
                     yaws[max(t - 1, 0)] * (1 - a) + yaws[t] * a)
             z = clamp(z, pose[0][0], pose[1][0], pose[0][1], pose[1][1])
-            free = np.column_stack([z.real, z.imag])[s + 1:size - s - 1].ravel()
-            found = minimize(energy, free, args=(z,), jac=True, method='L-BFGS-B',
-                             options={'gtol': 1e-9, 'ftol': 1e-15, 'maxiter': 5000})
-            z[s + 1:size - s - 1] = found.x[0::2] + 1j * found.x[1::2]
+            free = np.column_stack([z.real, z.imag])[free_nodes].ravel()
+            free = minimize(energy, free, args=(z,), jac=True, method='L-BFGS-B',
+                            options={'gtol': 1e-5, 'ftol': 1e-12, 'maxiter': 5000}).x
+            z[free_nodes] = free[0::2] + 1j * free[1::2]
+        free, force, smallest = polished(free, z)
+        z[free_nodes] = free[0::2] + 1j * free[1::2]
         executed.append(np.column_stack([z.real, z.imag])[::s])
-    return np.array(executed)
+        bounds.append(force / smallest if smallest > 0.0 else np.inf)
+        stiffness.append(smallest)
+    return np.array(executed), np.array(bounds), np.array(stiffness)
 
 
 def test_an_independently_simulated_rod_takes_the_planned_shapes():
     start, target = tasks.task('I->S')
     result = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
-    executed = independent_execution(result.trajectory, start, substeps=2)
-    distance = np.linalg.norm(executed - result.trajectory, axis=-1)
+    executed, bounds, stiffness = independent_execution(result.trajectory, start, substeps=2)
+    distance = np.linalg.norm(executed - result.trajectory, axis=-1).max(axis=1)
+    # Each answer is within its bound of the equilibrium it approximates (judged at ten
+    # times it), the planner's within its force tolerance over the same stiffness.
+    free = 2 * ((len(start) - 1) * 3 + 1 - 2 * 4)
+    planned = FORCE_TOLERANCE * STRETCH * np.sqrt(free) / stiffness
     # The refined SCOPE plan's first steps, for contrast: the rod does not take them.
     scope_plan = plan_inextensible(start, target, 20, guide='angle').trajectory[:4]
-    scope_distance = np.linalg.norm(independent_execution(scope_plan, start, substeps=4)
+    scope_distance = np.linalg.norm(independent_execution(scope_plan, start, substeps=4)[0]
                                     - scope_plan, axis=-1)
-    print(f'I->S on an independent rod: scope_physical executed vs planned '
-          f'{1e3 * distance.mean():.4f} / {1e3 * distance.max():.4f} mm (mean / max); the '
-          f'refined SCOPE plan, first 4 steps, {1e3 * scope_distance.mean():.2f} mm (mean)')
-    assert distance.max() < 1e-5
+    print(f'I->S on an independent rod: scope_physical executed vs planned, largest '
+          f'{1e3 * distance.max():.6f} mm, allowed {1e3 * (10 * bounds + planned).min():.6f}'
+          f'-{1e3 * (10 * bounds + planned).max():.6f} mm by step; the refined SCOPE plan, '
+          f'first 4 steps, {1e3 * scope_distance.mean():.2f} mm (mean)')
+    assert np.all(distance <= 10 * bounds + planned), (distance, bounds, planned)
     assert scope_distance.mean() > 1e-3

@@ -3,6 +3,7 @@
 import os
 import threading
 
+from bounds import assert_same_optimum
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from helpers import Client, Collector, make_planner, status_values, WAIT, wait_until
@@ -13,7 +14,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from scope_ros import core
-from scope_ros.core import shapes
+from scope_ros.core import guides, shapes
 from scope_ros.core.shapes import ShapeError
 from scope_ros.physical import PhysicalPlanner
 from scope_ros.ros import interface, messages, planner_node
@@ -185,6 +186,7 @@ def test_the_state_diagnostic_says_whether_the_planner_can_plan(ros, planner):
     assert values['plans'] == '1' and values['current_shape_points'] == '20'
 
 
+@pytest.mark.numeric
 @pytest.mark.parametrize('method, guide', [('scope', 'angle'), ('energy', 'linear'),
                                            ('scope_inextensible', 'linear'),
                                            ('scope_physical', 'angle')])
@@ -387,6 +389,7 @@ def test_with_sim_time_and_no_clock_a_target_is_refused_and_the_state_still_come
     assert client.send(planner, start, target).level == DiagnosticStatus.OK
 
 
+@pytest.mark.numeric
 def test_a_target_near_the_last_one_is_planned_warm_and_equals_the_cold_plan(ros):
     planner = make_planner(ros, guide='angle', w_guide=10.0)
     client = Client(ros)
@@ -400,8 +403,8 @@ def test_a_target_near_the_last_one_is_planned_warm_and_equals_the_cold_plan(ros
     assert second.level == DiagnosticStatus.OK and values['warm_start'] == 'True'
     assert values['solve_path'] == 'active_set'
     cold = core.plan(start, near, 20, guide='angle', w_guide=10.0)
-    np.testing.assert_allclose(planner.plan.trajectory, cold.trajectory, rtol=0,
-                               atol=1e-12 * cold.cable_length)
+    # The same optimum, within what the two certificates give.
+    assert_same_optimum(planner.plan, cold, guides.angle(start, near, 20), 1.0, 10.0)
     # A target far from the last one starts cold.
     far = client.send(planner, None, tasks.task('I->S')[0] + [0.3, 0.0])
     assert status_values(far)['warm_start'] == 'False'

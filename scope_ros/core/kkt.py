@@ -378,6 +378,22 @@ def _kept_part(system, nodes, active):
     return part, x_index, cone_index
 
 
+def chord_expired(since, residual):
+    """
+    Tell whether a kept Newton factor must be renewed before the step from ``residual``.
+
+    ``since`` holds the residuals of the steps taken on the factor. It is kept (the chord
+    method: one solve a step instead of a factorisation) while every CHORD_WINDOW steps cut
+    the residual CHORD_RATE-fold and no step raised it DIVERGENCE-fold above the least it
+    gave; and always near rounding level (STALL), where a new factor has nothing to gain.
+    """
+    if residual <= STALL:
+        return False
+    if residual > DIVERGENCE * min(since, default=np.inf):
+        return True
+    return len(since) >= CHORD_WINDOW and residual > CHORD_RATE * since[-CHORD_WINDOW]
+
+
 class ActiveSetNewton:
     """
     Newton's method on the KKT system of the binding cones, with an active-set outer loop.
@@ -500,14 +516,7 @@ class ActiveSetNewton:
             # rounding level has nothing left to gain.
             if residual <= RESIDUAL or (residual <= STALL and residual > 0.5 * best):
                 return x, lam, True
-            # A factor is kept while the steps it gives shrink the residual a hundredfold
-            # every CHORD_WINDOW steps (the chord method: one solve a step instead of a
-            # factorisation), and near rounding level, where a new factor has nothing left
-            # to gain over a chord step.
-            if kept is None or (residual > STALL and (
-                    residual > DIVERGENCE * min(since, default=np.inf)
-                    or (len(since) >= CHORD_WINDOW
-                        and residual > CHORD_RATE * since[-CHORD_WINDOW]))):
+            if kept is None or chord_expired(since, residual):
                 kept = self._factor(e, index, lam, l0_squared / lam_scale)
                 self._keeper.kept = None if kept is None else (system, key, kept)
                 if kept is None:

@@ -103,8 +103,9 @@ def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
            'cones': (num_steps - 2) * (num_points - 1),
            'cold_s': cold_s, 'cold_path': cold.solve_path, 'cold_gap': cold.gap,
            'warm_s': warm_s, 'warm_path': warm.solve_path,
-           'warm_error': error(warm.trajectory),
-           'conic_s': conic_s, 'conic_error': error(conic.trajectory),
+           'warm_error': error(warm.trajectory), 'warm_gap': warm.gap,
+           'conic_s': conic_s, 'conic_error': error(conic.trajectory), 'conic_gap': conic.gap,
+           'cable_length': length,
            'clarabel_s': raw_s,
            'clarabel_error': error(None if raw.trajectory is None
                                    else frame.from_local(raw.trajectory)),

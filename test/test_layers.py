@@ -7,6 +7,7 @@ of a layer is imported; a layer may load its own and lower layers only, and the 
 its row allows.
 """
 
+import ast
 import json
 import os
 import subprocess
@@ -43,7 +44,7 @@ import importlib, json, pkgutil, sys
 package = importlib.import_module(sys.argv[1])
 names = [sys.argv[1]]
 if len(sys.argv) < 3:
-    names += [m.name for m in pkgutil.iter_modules(package.__path__, sys.argv[1] + '.')]
+    names += [m.name for m in pkgutil.walk_packages(package.__path__, sys.argv[1] + '.')]
 for name in names:
     importlib.import_module(name)
 print(json.dumps(sorted(sys.modules)))
@@ -84,3 +85,54 @@ def test_the_plan_worker_is_plain_python():
 def test_the_core_loads_no_solver_until_a_plan_needs_one():
     tops, _ = loaded('scope_ros.core', whole_layer=False)
     assert not tops & {'cvxpy', 'clarabel'}, 'the closed form needs neither'
+
+
+def imports_of(path):
+    """
+    Return every module a source file names in an import, wherever the import stands.
+
+    Imports inside functions (a solver loaded when a plan first needs it) escape a check of
+    what importing a module loads: they are read from the source here. Relative imports are
+    resolved against the file's package.
+    """
+    with open(path, encoding='utf-8') as stream:
+        tree = ast.parse(stream.read(), path)
+    package = os.path.relpath(os.path.dirname(path), ROOT).replace(os.sep, '.')
+    names = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ''
+            if node.level:
+                parts = package.split('.')
+                base = '.'.join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
+            names += [base] + [f'{base}.{alias.name}' for alias in node.names]
+    return names
+
+
+def layer_sources(layer):
+    """Return every Python file of a layer's folder, subfolders included."""
+    folder = os.path.join(ROOT, 'scope_ros', layer)
+    return sorted(os.path.join(where, name) for where, _, files in os.walk(folder)
+                  for name in files if name.endswith('.py'))
+
+
+@pytest.mark.parametrize('layer', LAYERS)
+def test_no_import_anywhere_in_a_layer_points_up_or_out(layer):
+    sources = layer_sources(layer)
+    assert sources, layer
+    allowed = {layer} | set(BELOW[layer])
+    for path in sources:
+        for name in imports_of(path):
+            top, _, rest = name.partition('.')
+            where = os.path.relpath(path, ROOT)
+            assert top not in FORBIDDEN[layer], f'{where} imports {name}'
+            if top == 'scope_ros' and rest:
+                assert rest.split('.')[0] in allowed, f'{where} imports {name}, a layer above'
+
+
+def test_the_static_check_sees_imports_inside_functions(tmp_path):
+    source = tmp_path / 'module.py'
+    source.write_text('def late():\n    import rclpy\n    from scope_ros.ros import runner\n')
+    assert {'rclpy', 'scope_ros.ros', 'scope_ros.ros.runner'} <= set(imports_of(str(source)))

@@ -15,6 +15,7 @@ from scope_ros.baseline import energy_method
 from scope_ros.core import guides, shapes, Status
 from scope_ros.sim import tasks
 from scope_ros.tools import benchmark
+from scope_ros.tools.compiled import CompiledPlanner
 
 pytestmark = pytest.mark.numeric
 
@@ -82,7 +83,7 @@ def test_every_shortcut_agrees_with_the_plain_clarabel_solve_on_random_instances
         w_guide = float(rng.choice([0.1, 1.0, 10.0]))
         planner = core.Planner()
         ours = planner.plan(start, target, t, guide=guide, w_guide=w_guide)
-        full = planner.plan(start, target, t, guide=guide, w_guide=w_guide, path='full')
+        full = CompiledPlanner().plan(start, target, t, guide=guide, w_guide=w_guide)
         plain = reference_scope(start, target, guide, 1.0, w_guide, ours.segment_length)
         assert ours.success and full.success and plain is not None, trial
         # The plain interior-point answer is within its stopping rule's radius of the
@@ -154,11 +155,12 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
 def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits():
     rng = np.random.default_rng(7)
     problem = core.ScopeProblem(9, 8, 2, 1.0, 5.0)
+    compiled = CompiledPlanner()
     for trial in range(4):       # the first assembles the solver, the others update q and b
         start, target = random_shape(rng, 9, 0.05), random_shape(rng, 9, 0.05)
         guide = 1.3 * guides.linear(start, target, 8)
         conic = problem.solve(start, target, guide, path='conic')
-        full = problem.solve(start, target, guide, path='full')
+        full = compiled.plan(start, target, 8, guide, 1.0, 5.0)
         assert conic.success and conic.compiled == (trial == 0), conic.status
         assert_same_optimum(conic, full, guide, 1.0, 5.0)
     limited = problem.solve(start, target, guide, path='conic', max_iter=1)
@@ -184,3 +186,19 @@ def test_the_active_cone_benchmark_measures_certified_answers_beside_clarabel():
         assert r['plain_error'] < 1e-3 and np.isfinite(r['clarabel_error'])
     table = active_cones.markdown(rows)
     assert table.count('\n| ') == len(rows) and '| stretched | 8 x 6 |' in table
+
+
+def test_the_compiled_cvxpy_model_is_dpp_and_a_second_solve_does_not_recompile():
+    compiled = CompiledPlanner()
+    problem, model = compiled.model(20, 20, 2)
+    assert model.problem.is_dpp()
+    first = compiled.plan(*tasks.task('QSW->HSW'), 20)
+    assert first.success and first.compiled and first.solve_path == 'full'
+    second = compiled.plan(*tasks.task('U->QSW'), 20)
+    assert second.success and not second.compiled
+    assert compiled.planner.compilations == 1
+    np.testing.assert_array_equal(second.trajectory[-1], tasks.task('U->QSW')[1])
+    # Other weights: one new problem and model, then reused again.
+    compiled.plan(*tasks.task('QSW->HSW'), 20, w_guide=0.5)
+    assert not compiled.plan(*tasks.task('QSW->L'), 20, w_guide=0.5).compiled
+    assert compiled.planner.compilations == 2

@@ -151,7 +151,8 @@ def test_the_banded_newton_matrix_solves_as_the_matrix_written_out(dims):
     # On some nodes alone: the written-out matrix's rows and columns of those nodes.
     nodes = np.ones(N, dtype=bool)
     nodes[1] = False
-    part, x_index, cone_index = system.restricted(nodes)
+    restriction = system.restricted(nodes)
+    part, x_index, cone_index = restriction.part, restriction.x_index, restriction.cone_index
     inside = np.zeros(cones, dtype=bool)
     inside[cone_index] = True
     K = dense_newton_matrix(N, T, d, 1.5, 7.0, np.where(inside, alpha, 0.0),
@@ -162,6 +163,7 @@ def test_the_banded_newton_matrix_solves_as_the_matrix_written_out(dims):
 
 def test_the_certificate_bounds_the_distance_of_a_perturbed_answer_from_the_optimum():
     # f(x) - f* >= 0 is known for x off the optimum; the gap must be at least that.
+    from scope_ros.core.certificate import certificate
     from scope_ros.core.instance import make_instance
     start, target, guide = BASE
     T, N, d = guide.shape
@@ -180,12 +182,12 @@ def test_the_certificate_bounds_the_distance_of_a_perturbed_answer_from_the_opti
         shapes_ = best.trajectory[1:-1] + noise
         centre = shapes_.mean(axis=1, keepdims=True)
         x = (centre + (1.0 - 4.0 * size) * (shapes_ - centre)).ravel()
-        certificate = system.certificate(x, q, constant, best.multipliers,
-                                         instance.segment_length, cone_free)
+        found = certificate(system, x, q, constant, best.multipliers,
+                            instance.segment_length, cone_free)
         rise = system.objective(x, q, constant) - system.objective(optimum, q, constant)
-        assert certificate.excess <= 0.0 and rise > 0.0
+        assert found.excess <= 0.0 and rise > 0.0
         # The rise is a difference of two objectives: rounding at 1e-12 of them.
-        assert certificate.gap >= rise - 1e-12 * certificate.objective, size
+        assert found.gap >= rise - 1e-12 * found.objective, size
 
 
 def base_instance():
@@ -279,7 +281,7 @@ def test_chord_steps_on_a_kept_factor_go_on_through_a_stalled_step():
     # A chord step on a kept factor may stall (a threefold cut, on the taut cable's nearly
     # dependent cones) and the next drop the residual a thousandfold: the factor is judged
     # over three steps, so the stall alone does not renew it.
-    from scope_ros.core.kkt import chord_expired
+    from scope_ros.core.newton import chord_expired
     assert not chord_expired([1e-4], 3e-5)                  # stalled, kept
     assert not chord_expired([1e-4, 3e-5], 2e-8)            # and it pays off
     # Three steps that do not cut it a hundredfold, or a step that diverges, renew it.
@@ -337,9 +339,8 @@ def test_the_inextensible_refinement_does_not_run_away_where_it_used_to_diverge(
         return float(np.sum((shapes.segment_lengths(trajectory[1:-1]) - rest) ** 2))
     initial = squared_errors(first.trajectory)
     for iterations in (10, 30, 60):
-        refined, _, _ = problem.refine(first.trajectory, guide, rest,
-                                       max_iterations=iterations)
-        assert squared_errors(refined) < initial, iterations
+        refined = problem.refine(first.trajectory, guide, rest, max_iterations=iterations)
+        assert squared_errors(refined.trajectory) < initial, iterations
 
 
 def test_the_inextensible_refinement_honours_its_time_limit():

@@ -147,25 +147,23 @@ def test_an_infeasible_guide_activates_the_cones_and_the_solution_respects_them(
     assert np.abs(result.trajectory - unconstrained).max() > 0.05
 
 
-def test_the_models_are_dpp_and_a_second_solve_does_not_recompile():
+def test_a_problem_is_built_once_per_size_and_weights():
     planner = core.Planner()
-    problem = planner.problem(20, 20, 2)
-    assert problem.path('full').problem.is_dpp() and problem.path('end_cones').problem.is_dpp()
-    first = planner.plan(*tasks.task('QSW->HSW'), 20, path='full')
-    assert first.success and first.compiled and first.solve_path == 'full'
-    second = planner.plan(*tasks.task('U->QSW'), 20, path='full')
+    first = planner.plan(*tasks.task('QSW->HSW'), 20, path='conic')
+    assert first.success and first.compiled and first.solve_path == 'conic'
+    second = planner.plan(*tasks.task('U->QSW'), 20, path='conic')
     assert second.success and not second.compiled
     assert planner.compilations == 1
     np.testing.assert_array_equal(second.trajectory[-1], tasks.task('U->QSW')[1])
     # Other weights: one new problem, then reused again.
-    planner.plan(*tasks.task('QSW->HSW'), 20, w_guide=0.5, path='full')
-    assert not planner.plan(*tasks.task('QSW->L'), 20, w_guide=0.5, path='full').compiled
+    planner.plan(*tasks.task('QSW->HSW'), 20, w_guide=0.5, path='conic')
+    assert not planner.plan(*tasks.task('QSW->L'), 20, w_guide=0.5, path='conic').compiled
     assert planner.compilations == 2
 
 
 def test_anything_but_optimal_is_a_failure_with_its_reason():
     start, target = tasks.task('QSW->L')
-    result = core.plan(start, target, 20, path='full', max_iter=1)
+    result = core.plan(start, target, 20, path='conic', max_iter=1)
     assert not result.success and result.trajectory is None
     assert result.status is Status.ITERATION_LIMIT and not result.status.success
     assert result.reason == 'a solver limit, max_iter, was hit'

@@ -56,9 +56,9 @@ def test_a_refinement_that_cannot_converge_is_a_failure():
     start, target = tasks.task('I->S')
     problem = inextensible.InextensibleProblem((20, 20, 2), 1.0, 0.1)
     first = core.plan(start, target, 20)
-    _, iterations, converged = problem.refine(first.trajectory, guides.linear(start, target, 20),
-                                              shapes.length(start) / 19, max_iterations=2)
-    assert not converged and iterations == 2
+    refined = problem.refine(first.trajectory, guides.linear(start, target, 20),
+                             shapes.length(start) / 19, max_iterations=2)
+    assert not refined.converged and refined.iterations == 2
 
 
 def test_conjugate_gradients_stop_at_the_deadline_within_a_step(monkeypatch):
@@ -71,6 +71,6 @@ def test_conjugate_gradients_stop_at_the_deadline_within_a_step(monkeypatch):
     ticks = iter(range(1000))
     monkeypatch.setattr(inextensible, 'time', types.SimpleNamespace(
         perf_counter=lambda: float(next(ticks))))
-    _, iterations, converged = problem.refine(first.trajectory, guides.linear(start, target, 9),
-                                              shapes.length(start) / 11, deadline=1.5)
-    assert not converged and iterations == 0
+    refined = problem.refine(first.trajectory, guides.linear(start, target, 9),
+                             shapes.length(start) / 11, deadline=1.5)
+    assert not refined.converged and refined.iterations == 0

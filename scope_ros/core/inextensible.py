@@ -21,12 +21,13 @@ search on the segments' length errors keeps the iteration from running away
 (docs/method.md, section 7).
 """
 
+import dataclasses
 import time
 
 import numpy as np
 from scipy.linalg import lapack, solve_banded
 
-from scope_ros.core.conic import QuadraticForm
+from scope_ros.core.objective import QuadraticForm
 from scope_ros.core.operators import along_cable_transpose, path_laplacian
 
 SEGMENT_TOLERANCE = 1e-5
@@ -53,11 +54,32 @@ CG_MAX_ITERATIONS = 5000
 """Conjugate-gradient iterations before a step is a failure (about 200 at N = T = 500)."""
 
 
+@dataclasses.dataclass
+class Refinement:
+    """
+    Where the refinement stopped.
+
+    Attributes
+    ----------
+    trajectory : numpy.ndarray, shape (T, N, d)
+        The last iterate, start and target as given.
+    iterations : int
+        Iterations taken.
+    converged : bool
+        Whether every segment is within the tolerance of its rest length.
+
+    """
+
+    trajectory: np.ndarray
+    iterations: int
+    converged: bool
+
+
 class InextensibleProblem:
     """
     The refinement for one size (N, T, d) and weights, built once and reused between plans.
 
-    Its arguments are :class:`scope_ros.core.conic.QuadraticForm`'s: (N, T, d) and the weights.
+    Its arguments are :class:`scope_ros.core.objective.QuadraticForm`'s: (N, T, d) and the weights.
 
     """
 
@@ -176,7 +198,7 @@ class InextensibleProblem:
     def refine(self, trajectory, guide, rest_length, tolerance=SEGMENT_TOLERANCE,
                max_iterations=MAX_ITERATIONS, deadline=None):
         """
-        Drive every segment of a SCOPE trajectory to ``rest_length``; return (trajectory, iters).
+        Drive every segment of a SCOPE trajectory to ``rest_length``.
 
         Parameters
         ----------
@@ -195,8 +217,7 @@ class InextensibleProblem:
 
         Returns
         -------
-        tuple
-            ``(trajectory (T, N, d), iterations, converged)``.
+        Refinement
 
         """
         start, target = trajectory[0], trajectory[-1]
@@ -234,7 +255,7 @@ class InextensibleProblem:
             worst, merit = trial
             merits.append(merit)
         out = np.concatenate([start[None], x, target[None]])
-        return out, iterations, converged
+        return Refinement(out, iterations, converged)
 
 
 def _along(unit, x):

@@ -53,6 +53,39 @@ class ScopeInstance:
                                self.target[None]])
 
 
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """
+    Coordinates centred on the start shape and scaled by the cable's length.
+
+    Every solve path but the closed form works in this frame: the solvers' tolerances are
+    absolute, and position and scale must not change the answer.
+    """
+
+    centre: np.ndarray
+    scale: float
+
+    @classmethod
+    def of(cls, instance):
+        """Return the frame of an instance (its start's centroid, its cable length)."""
+        return cls(instance.start.mean(axis=0), instance.cable_length)
+
+    def to_local(self, points):
+        """Map points (..., d) into the frame."""
+        return (np.asarray(points, dtype=float) - self.centre) / self.scale
+
+    def from_local(self, points):
+        """Map points (..., d) back out of the frame."""
+        return points * self.scale + self.centre
+
+    def instance(self, instance):
+        """Return the instance in the frame (its l0 scaled, its cable of length 1)."""
+        return dataclasses.replace(
+            instance, start=self.to_local(instance.start), target=self.to_local(instance.target),
+            guide=self.to_local(instance.guide),
+            segment_length=instance.segment_length / self.scale, cable_length=1.0)
+
+
 def segment_length_bound(start, target, cable_length=None):
     """
     Return l0: the cable's segment length L / (N - 1), widened to fit both hard shapes.

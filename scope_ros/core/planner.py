@@ -110,27 +110,27 @@ class Planner:
                 return failure(status, reason, first.cable_length, first.segment_length,
                                time.perf_counter() - began, f'{first.solve_path}+inextensible')
             try:
-                trajectory, iterations, converged = refinement.refine(
-                    first.trajectory, guide, rest, tolerance, deadline=deadline)
+                refined = refinement.refine(first.trajectory, guide, rest, tolerance,
+                                            deadline=deadline)
             except (np.linalg.LinAlgError, ValueError, RuntimeError) as error:
                 return failed(Status.SOLVER_ERROR, f'the inextensible refinement failed: {error}')
-        worst = float(np.abs(shapes.segment_lengths(trajectory[1:-1]) - rest).max())
-        if deadline is not None and not converged and time.perf_counter() > deadline:
+        worst = float(np.abs(shapes.segment_lengths(refined.trajectory[1:-1]) - rest).max())
+        if deadline is not None and not refined.converged and time.perf_counter() > deadline:
             return failed(Status.TIME_LIMIT, 'a solver limit, time_limit, was hit in the '
-                          f'inextensible refinement after {iterations} iterations')
-        if converged:
+                          f'inextensible refinement after {refined.iterations} iterations')
+        if refined.converged:
             status, reason = Status.CONVERGED, (
                 f'every segment within {tolerance:.0e} m of its rest length')
         else:
             status, reason = Status.NOT_CONVERGED, (
-                f'a segment is {worst:.2e} m from l_s after {iterations} iterations')
-        return PlanResult(trajectory=trajectory if converged else None, status=status,
-                          reason=reason, solve_time=time.perf_counter() - began,
+                f'a segment is {worst:.2e} m from l_s after {refined.iterations} iterations')
+        return PlanResult(trajectory=refined.trajectory if refined.converged else None,
+                          status=status, reason=reason, solve_time=time.perf_counter() - began,
                           cable_length=first.cable_length,
                           segment_length=first.segment_length,
-                          solve_path=f'{first.solve_path}+inextensible({iterations})',
-                          compiled=first.compiled, iterations=iterations,
-                          final_error=0.0 if converged else float('nan'))
+                          solve_path=f'{first.solve_path}+inextensible({refined.iterations})',
+                          compiled=first.compiled, iterations=refined.iterations,
+                          final_error=0.0 if refined.converged else float('nan'))
 
 
 _DEFAULT = Planner()

@@ -12,6 +12,14 @@ from scope_ros.core import shapes
 from scope_ros.core.shapes import ShapeError
 
 
+@dataclasses.dataclass(frozen=True)
+class FramedShape:
+    """A shape as a message gave it: its frame ('' for unknown) and its points (M, 3)."""
+
+    frame_id: str
+    points: np.ndarray
+
+
 @dataclasses.dataclass
 class PlanRequest:
     """

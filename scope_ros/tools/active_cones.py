@@ -21,8 +21,8 @@ import time
 
 import numpy as np
 from scope_ros.core import guides, Planner
-from scope_ros.core.instance import make_instance
-from scope_ros.core.problem import Frame
+from scope_ros.core.instance import Frame, make_instance
+from scope_ros.core.solvers import Start
 from scope_ros.sim import tasks
 from scope_ros.tools.benchmark import plain_scope, timed
 
@@ -90,7 +90,7 @@ def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
     given = make_instance(problem.dims, start2, target2, guide2)
     frame = Frame.of(given)
     local = frame.instance(given)
-    raw_s, raw = _timed(lambda: problem.path('conic').solve(local, {}, None), repeats)
+    raw_s, raw = _timed(lambda: problem.path('conic').solve(local, Start()), repeats)
     optimum = cold.trajectory
     length = cold.cable_length
 

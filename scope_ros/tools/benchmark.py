@@ -27,10 +27,11 @@ import numpy as np
 
 from scope_ros import baseline
 from scope_ros.core import guides, Planner, segment_length_bound, shapes
-from scope_ros.core.conic import CLARABEL_SETTINGS
+from scope_ros.core.solvers.conic import CLARABEL_SETTINGS
 from scope_ros.physical import PhysicalPlanner
 from scope_ros.ros.blas import limit_blas_threads
 from scope_ros.sim import execution, tasks
+from scope_ros.tools.compiled import CompiledPlanner
 
 PAPER = {
     # task: (SCOPE time s, SCOPE max error cm, energy time s, energy max error cm), Table 1.
@@ -125,9 +126,9 @@ def _scope_rows(name, start, target, num_steps, repeats, w_smooth, w_guide, comp
             lambda: planner.plan(start, target, num_steps, guide, **weights), repeats)
         extra = {'solve_path': result.solve_path}
         if compiled:
-            reference = Planner()
+            reference = CompiledPlanner()
             c_first, c_times, c_result = timed(lambda: reference.plan(
-                start, target, num_steps, guide, path='full', **weights), repeats)
+                start, target, num_steps, guide, **weights), repeats)
             if not c_result.success:
                 raise RuntimeError(f'{name}: the compiled cvxpy solve failed: {c_result.reason}')
             extra.update({
@@ -409,9 +410,12 @@ def scaling_point(num_points, num_steps, path):
     target = tasks.benchmark_shape('HSW', num_points, 'target')
     guide = guides.angle(start, target, num_steps)
     before = _reset_peak_memory()
-    planner = Planner()
+    if path == 'full':
+        planner, options = CompiledPlanner(), {}
+    else:
+        planner, options = Planner(), {'path': path}
     first, times, result = timed(
-        lambda: planner.plan(start, target, num_steps, guide=guide, path=path), 3)
+        lambda: planner.plan(start, target, num_steps, guide=guide, **options), 3)
     return {'N': num_points, 'T': num_steps, 'path': path, 'status': result.status.value,
             'solve_path': result.solve_path, 'first_call_s': first,
             'median_s': float(np.median(times)),

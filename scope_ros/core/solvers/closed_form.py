@@ -9,9 +9,9 @@ once per size and weights and a plan costs one small matrix product per node kin
 
 import numpy as np
 
-from scope_ros.core.certify import cone_check
+from scope_ros.core.certificate import cone_check
 from scope_ros.core.operators import path_laplacian
-from scope_ros.core.paths import PathOutcome
+from scope_ros.core.solvers.base import PathOutcome, SolvePath
 
 
 def node_solvers(num_steps, w_smooth, w_guide):
@@ -42,19 +42,21 @@ def node_solvers(num_steps, w_smooth, w_guide):
     return solver(w_guide), solver(0.0)
 
 
-class ClosedForm:
+class ClosedForm(SolvePath):
     """
-    The ``closed_form`` path for one size (N, T, d) and pair of weights.
+    The ``closed_form`` path of a problem (its size and weights).
 
-    Its arguments are (N, T, d) as ``dims``, and the weights w1 and w2.
+    Its argument is the :class:`~scope_ros.core.problem.ScopeProblem` (its ``dims`` and
+    weights).
 
     """
 
     name = 'closed_form'
 
-    def __init__(self, dims, w_smooth, w_guide):
-        self.dims = dims
-        self._guided, self._unguided = node_solvers(dims[1], w_smooth, w_guide)
+    def __init__(self, problem):
+        self.dims = problem.dims
+        self._guided, self._unguided = node_solvers(self.dims[1], problem.w_smooth,
+                                                    problem.w_guide)
 
     def minimiser(self, instance):
         """Return the optimum without cones, (T, N, d): one matrix product per node kind."""
@@ -73,13 +75,13 @@ class ClosedForm:
         trajectory[1:T - 1] = interior.reshape(T - 2, N, d)
         return trajectory
 
-    def solve(self, instance, options, previous=None):
+    def solve(self, instance, start):
         """
         Return the minimiser, certified optimal when it satisfies every cone.
 
-        ``previous``, if given, is the instance's minimiser already computed.
+        ``start.cone_free``, if given, is the instance's minimiser already computed.
         """
-        trajectory = self.minimiser(instance) if previous is None else previous
+        trajectory = self.minimiser(instance) if start.cone_free is None else start.cone_free
         status, reason = cone_check(trajectory, instance.segment_length)
         # With every cone inactive, KKT holds with zero multipliers: the minimiser is exact.
         return PathOutcome(trajectory, status, reason, gap=0.0)

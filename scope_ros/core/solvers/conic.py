@@ -1,17 +1,18 @@
 """
 SCOPE in Clarabel's standard form, assembled once per size and weights (the ``conic`` path).
 
-The objective over the stacked interior steps is ``0.5 x' P x + q' x + const`` with P fixed and q
-depending on the start, the target and the guide; each cone gives fixed rows of A and l0 in b
-(docs/method.md, section 5). A plan updates q and b of a persistent solver and solves.
+The objective over the stacked interior steps is ``0.5 x' P x + q' x + const``
+(:class:`scope_ros.core.objective.QuadraticForm`) with P fixed and q depending on the start, the
+target and the guide; each cone gives fixed rows of A and l0 in b (docs/method.md, section 5).
+A plan updates q and b of a persistent solver and solves.
 """
 
 import numpy as np
 import scipy.sparse as sp
 
 from scope_ros.core import operators
-from scope_ros.core.paths import PathOutcome
 from scope_ros.core.result import Status
+from scope_ros.core.solvers.base import PathOutcome, SolvePath
 
 CLARABEL_SETTINGS = {'tol_gap_abs': 1e-10, 'tol_gap_rel': 1e-10, 'tol_feas': 1e-10,
                      'time_limit': float('inf'), 'max_iter': 200}
@@ -45,56 +46,19 @@ def clarabel_status(name):
     return CLARABEL_STATUS.get(name, (Status.SOLVER_ERROR, f'solver error: {name}'))
 
 
-class QuadraticForm:
-    """
-    SCOPE's objective over the interior steps x as ``0.5 x' P x + q' x + const``.
-
-    x[((t - 1) N + i) d + k] = p[t, i, k]. The objective w1 |D x + c|^2 + w2 |G x - g|^2 gives a
-    fixed P = 2 (w1 D'D + w2 G'G) (upper triangle, as Clarabel takes it) and a q that depends on
-    the start, target and guide.
-
-    Its arguments are (N, T, d) as ``dims``, and the weights w1 and w2.
-
-    """
-
-    def __init__(self, dims, w_smooth, w_guide):
-        N, T, d = self.dims = dims
-        nd = N * d
-        along_time = operators.along_time(N, T, d, sparse_format='csc')
-        self._inner = along_time[:, nd:(T - 1) * nd]                  # D
-        self._boundary = sp.hstack([along_time[:, :nd], along_time[:, (T - 1) * nd:]],
-                                   format='csc')
-        self._guided = operators.interior_nodes(N, T - 2, d, sparse_format='csc')   # G
-        # The transposes built once: scipy builds a new matrix for each .T (a tenth of a
-        # millisecond, twice a plan).
-        self._inner_t = self._inner.T.tocsr()
-        self._guided_t = self._guided.T.tocsr()
-        self._w = (w_smooth, w_guide)
-        self.P = sp.triu(2.0 * (w_smooth * (self._inner.T @ self._inner)
-                                + w_guide * (self._guided.T @ self._guided)), format='csc')
-
-    def linear_term(self, start, target, guide):
-        """Return q for start, target (N, d) and guide (T, N, d)."""
-        N, T, d = self.dims
-        w_smooth, w_guide = self._w
-        c = self._boundary @ np.concatenate([start.ravel(), target.ravel()])
-        g = guide[1:T - 1, 1:N - 1].ravel()
-        return 2.0 * (w_smooth * (self._inner_t @ c) - w_guide * (self._guided_t @ g))
-
-
-class Conic:
+class Conic(SolvePath):
     """
     The ``conic`` path: the whole problem as Clarabel's matrices, kept between plans.
 
-    Its arguments are :class:`QuadraticForm`'s.
+    Its argument is the :class:`~scope_ros.core.problem.ScopeProblem` (its objective).
 
     """
 
     name = 'conic'
 
-    def __init__(self, dims, w_smooth, w_guide):
-        N, T, d = self.dims = dims
-        self.form = QuadraticForm(dims, w_smooth, w_guide)
+    def __init__(self, problem):
+        N, T, d = self.dims = problem.dims
+        self.form = problem.form
         rows = operators.along_cable(N, T - 2, d).tocoo()                 # (T-2)(N-1)d x n
         cones = (T - 2) * (N - 1)
         # Cone j occupies rows j (d + 1) .. j (d + 1) + d: a zero row for l0, then the segment.
@@ -115,11 +79,12 @@ class Conic:
             setattr(settings, name, value)
         return settings
 
-    def solve(self, instance, options, previous=None):
-        """Solve the instance with Clarabel; return a :class:`PathOutcome`."""
+    def solve(self, instance, start):
+        """Solve the instance with Clarabel (``start.options``); return a PathOutcome."""
         # Imported here: the rod and the simulation use the core's geometry without solvers.
         import clarabel
         N, T, d = self.dims
+        options = start.options
         q = self.form.linear_term(instance.start, instance.target, instance.guide)
         b = np.zeros(self._A.shape[0])
         b[self._l0_rows] = instance.segment_length

@@ -18,9 +18,9 @@ import time
 
 import numpy as np
 
-from scope_ros.core import banded, paths
-from scope_ros.core.paths import PathOutcome
+from scope_ros.core import banded
 from scope_ros.core.result import Status
+from scope_ros.core.solvers.base import PathOutcome, SolvePath
 
 TOLERANCE = 1e-8
 """Relative residuals and complementarity at which the method hands over to the polish."""
@@ -36,24 +36,24 @@ SHRINK = 0.95
 centroid by this factor, so that every segment is at most SHRINK l0 (strictly feasible)."""
 
 
-class Interior:
+class Interior(SolvePath):
     """
-    The interior-point path over a :class:`scope_ros.core.kkt.KKTSystem`.
+    The interior-point path over a problem's :class:`scope_ros.core.kkt.KKTSystem`.
 
-    Its argument is the problem's KKT system (its banded factorisation and operators).
+    Its argument is the :class:`~scope_ros.core.problem.ScopeProblem` (its KKT system: the
+    banded factorisation and operators).
     """
 
     name = 'interior'
 
-    def __init__(self, system):
-        self.system = system
+    def __init__(self, problem):
+        self.system = problem.system
 
-    def solve(self, instance, options, previous=None):
+    def solve(self, instance, start):
         """
         Return the path's answer (trajectory and multipliers) as a :class:`PathOutcome`.
 
-        ``previous`` (the cone-free minimiser the dispatcher passes every path) is not used:
-        the method starts strictly feasible instead.
+        Of ``start`` only the options are used: the method starts strictly feasible.
         """
         system = self.system
         N, T, d = system.dims
@@ -61,7 +61,7 @@ class Interior:
             return PathOutcome(None, Status.NOT_CERTIFIED, (
                 f'the banded Newton matrix would take {system.band_bytes / 2 ** 20:.0f} MiB '
                 f'(more than {banded.MAX_BAND_BYTES / 2 ** 20:.0f}): left to Clarabel'))
-        deadline = paths.deadline(options)
+        deadline = start.deadline
         q = system.linear_term(instance)
         l0 = instance.segment_length
         l0_squared = l0 * l0
@@ -75,7 +75,7 @@ class Interior:
         scale = 1.0 + np.abs(q).max()
         for iteration in range(MAX_ITERATIONS):
             if deadline is not None and time.perf_counter() > deadline:
-                return paths.time_up()
+                return PathOutcome.time_up()
             r_d = system.gradient(x, q, lam)
             r_p = 0.5 * (np.sum(e * e, axis=1) - l0_squared) + s
             mu = float(lam @ s) / len(s)

@@ -76,10 +76,11 @@ def test_a_layer_loads_only_what_its_row_allows(layer):
     assert not above, f'scope_ros.{layer} loads the layers above it: {sorted(above)}'
 
 
-def test_the_plan_worker_is_plain_python():
-    tops, layers = loaded('scope_ros.ros.worker', whole_layer=False)
+@pytest.mark.parametrize('module', ('worker', 'session'))
+def test_the_planners_state_machines_are_plain_python(module):
+    tops, layers = loaded(f'scope_ros.ros.{module}', whole_layer=False)
     assert 'rclpy' not in tops and not tops & set(MESSAGES), sorted(tops & {'rclpy'})
-    assert layers <= {'core', 'ros'}
+    assert layers <= {'core', 'rod', 'baseline', 'physical', 'ros'}
 
 
 def test_the_core_loads_no_solver_until_a_plan_needs_one():

@@ -6,7 +6,6 @@ Orientations point a frame's x axis along the cable (a tangent or an end segment
 then pitch; in 2D that is a yaw-only quaternion.
 """
 
-import dataclasses
 import math
 
 from builtin_interfaces.msg import Duration, Time
@@ -15,6 +14,7 @@ from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, V
 from nav_msgs.msg import Path
 import numpy as np
 from scope_ros.core import shapes
+from scope_ros.core.request import FramedShape
 from scope_ros.core.shapes import ShapeError
 from scope_ros.ros import cdr
 from scope_ros.ros.interface import LEFT_GRIPPER, RIGHT_GRIPPER
@@ -170,17 +170,9 @@ def check_pose_frames(frame, pose_frames, name):
                              "every pose must be in the path's frame (or leave it empty)")
 
 
-@dataclasses.dataclass(frozen=True)
-class ShapeMessage:
-    """A shape as a message gave it: its frame and its points (M, 3)."""
-
-    frame_id: str
-    points: np.ndarray
-
-
 def shape_from_path_bytes(data, name):
     """
-    Return the :class:`ShapeMessage` of a nav_msgs/Path's CDR bytes, its pose frames checked.
+    Return the FramedShape of a nav_msgs/Path's CDR bytes, its pose frames checked.
 
     Raises
     ------
@@ -193,7 +185,7 @@ def shape_from_path_bytes(data, name):
     except (cdr.CDRError, UnicodeDecodeError) as error:
         raise ShapeError(f'{name} cannot be read as a nav_msgs/Path: {error}') from None
     check_pose_frames(frame_id, pose_frames, name)
-    return ShapeMessage(frame_id, points)
+    return FramedShape(frame_id, points)
 
 
 def _xyz(point, plane_z):

@@ -1,0 +1,45 @@
+"""The planner node's parameters: names, defaults (config/planner.yaml), descriptions, ranges."""
+
+from scope_ros.core import guides
+from scope_ros.ros.methods import METHODS
+from scope_ros.ros.parameters import Spec
+
+PARAMETERS = (
+    Spec('num_points', 20, 'N: nodes per shape; inputs of another size are resampled to it',
+         3, 500),
+    Spec('num_steps', 20, 'T: shapes per plan, start and target included', 3, 500),
+    Spec('step_duration', 0.5, 'seconds between planned shapes (and streamed waypoints)',
+         0.001, 60.0),
+    Spec('w_smooth', 1.0, 'w1: weight of the smoothness term S', 1e-6, 1e6),
+    Spec('w_guide', 0.1, 'w2: weight of the guide term M', 0.0, 1e6),
+    Spec('length_tolerance', 0.01,
+         'largest difference (m) between the target length and the cable length', 0.0, 1.0),
+    Spec('guide', 'linear', 'SCOPE guide: linear (interpolation of every node) or angle '
+         '(segment angles turned from start to target)', choices=tuple(guides.GUIDES)),
+    Spec('method', 'scope', 'planning method: scope (the convex problem), scope_inextensible '
+         '(SCOPE, then convex refinements to every segment at its length), scope_physical '
+         '(gripper poses whose elastic-rod equilibria follow the refined plan: the shapes the '
+         'cable takes; planar) or energy (the energy-based baseline, for comparison; planar, '
+         'seconds per plan)', choices=METHODS),
+    Spec('rod_subdivisions', 3, "scope_physical: links per cable segment of the planner's "
+         'elastic rod (the mock gripper has its own)', 1, 10),
+    Spec('reach_tolerance', 0.005, 'largest predicted distance (m, mean over nodes) between a '
+         "plan's last shape and the target before the status says the target is not a resting "
+         'shape of the cable (WARN)', 0.0, 1.0),
+    Spec('solver_time_limit', 0.0, 'Clarabel time limit per plan (s); 0 = none; hitting it '
+         'is a failure', 0.0, 3600.0),
+    Spec('planar_tolerance', 0.001, 'largest distance (m) of any input point from the '
+         "cable's plane (the current shape's z)", 0.0, 10.0),
+    Spec('dimension', 2, "2: plan in the cable's plane (input z must be constant); 3: plan in "
+         'space (Path z used; gripper orientation from the end tangents)', 2, 3),
+    Spec('cable_length', 0.0, "the cable's length L (m) that plans keep and targets are "
+         "checked against; 0 = the first current shape's, then kept (a new value or the "
+         '~/reset_cable_length service renews it)', 0.0, 1000.0),
+    Spec('max_compression', 0.25, 'a plan in which a shape is shorter than (1 - this) x L is '
+         'refused (SCOPE compresses; scope_inextensible does not)', 0.0, 1.0),
+    Spec('max_shape_age', 1.0, 'a target whose current_shape is older than this (s) is refused, '
+         'and the state status warns; 0 = no limit', 0.0, 3600.0),
+    Spec('replan_rate', 0.0, 'closed loop: while a plan streams, replan from the latest '
+         'current_shape to its target over the remaining steps this often (Hz); 0 = off',
+         0.0, 100.0),
+)

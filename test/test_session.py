@@ -1,0 +1,177 @@
+"""The planner's decisions without ROS (scope_ros.ros.session.PlanningSession)."""
+
+import numpy as np
+import pytest
+from scope_ros.core import plan, shapes
+from scope_ros.core.request import FramedShape
+from scope_ros.core.shapes import ShapeError
+from scope_ros.ros.planner_parameters import PARAMETERS
+from scope_ros.ros.session import Level, oriented, planned_report, PlanningSession, WARM_DISTANCE
+from scope_ros.sim import tasks
+
+SECOND = 1_000_000_000
+
+
+def values(**overrides):
+    """Return the planner's default parameter values, some changed."""
+    out = {spec.name: spec.default for spec in PARAMETERS}
+    out.update(step_duration=0.1, **overrides)
+    return out
+
+
+def session():
+    """Return a session whose received messages are the points themselves, in 'world'."""
+    return PlanningSession(lambda observation: FramedShape('world', np.asarray(
+        observation.message, dtype=float)))
+
+
+def xyz(points):
+    return np.column_stack([points, np.zeros(len(points))])
+
+
+def planned(s, start, target, request_id=1, **overrides):
+    """Observe ``start``, make the job of ``target`` and plan it; return (job, result)."""
+    s.observe(xyz(start), 0)
+    job = s.job(request_id, FramedShape('world', xyz(target)), values(**overrides))
+    request = job.request
+    return job, plan(request.start, request.target, job.settings.num_steps,
+                     cable_length=request.cable_length, warm_start=job.warm_start)
+
+
+def test_a_trackers_cloud_listed_from_the_other_end_is_turned_round():
+    start, _ = tasks.task('I->S')
+    points = xyz(start)
+    np.testing.assert_array_equal(oriented(points[::-1], points), points)
+    np.testing.assert_array_equal(oriented(points, points), points)
+    np.testing.assert_array_equal(oriented(points[::-1], None), points[::-1])
+    # Only a tracker's cloud is turned round: a Path is the cable's own order.
+    s = session()
+    s.observe(points, 0)
+    assert s.job(1, FramedShape('world', points), values()) is not None    # remembers it
+    s.observe(points[::-1], 0, from_tracker=True)
+    np.testing.assert_array_equal(s.current_shape().points, points)
+    s.observe(points[::-1], 0)
+    np.testing.assert_array_equal(s.current_shape().points, points[::-1])
+
+
+def test_a_request_is_refused_without_a_current_shape_and_for_a_planar_method_in_space():
+    s = session()
+    start, target = tasks.task('QSW->HSW')
+    with pytest.raises(ShapeError, match='no current_shape received yet'):
+        s.job(1, FramedShape('world', xyz(target)), values())
+    s.observe(xyz(start), 0)
+    with pytest.raises(ShapeError, match='method scope_physical is planar: set dimension to 2'):
+        s.job(1, FramedShape('world', xyz(target)),
+              values(dimension=3, method='scope_physical'))
+
+
+def test_a_stale_current_shape_is_refused_with_its_age():
+    s = session()
+    s.observe(xyz(tasks.task('QSW->HSW')[0]), 0)
+    s.check_fresh(1.0, SECOND)
+    with pytest.raises(ShapeError, match=r'is 1\.50 s old, beyond max_shape_age 1\.00 s'):
+        s.check_fresh(1.0, 3 * SECOND // 2)
+    s.check_fresh(0.0, 100 * SECOND)                                        # 0: no limit
+
+
+def test_the_cable_keeps_its_first_length_until_renewed_or_set():
+    s = session()
+    start, target = tasks.task('QSW->HSW')
+    length = shapes.length(start)
+    assert s.cable_length(xyz(start), values()) == pytest.approx(length, rel=1e-12)
+    squeezed = start[0] + 0.9 * (start - start[0])
+    assert s.cable_length(xyz(squeezed), values()) == pytest.approx(length, rel=1e-12)
+    s.renew_length()
+    assert s.cable_length(xyz(squeezed), values()) == pytest.approx(0.9 * length, rel=1e-12)
+    assert s.cable_length(xyz(squeezed), values(cable_length=2.0)) == 2.0
+
+
+def test_a_target_near_the_last_plans_target_starts_warm_and_a_far_one_cold():
+    s = session()
+    start, target = tasks.task('I->S')
+    job, result = planned(s, start, target)
+    s.accept(result)
+    near = s.job(2, FramedShape('world', xyz(target + [0.002, 0.0])), values())
+    assert near.warm_start is result
+    far_by = 1.01 * WARM_DISTANCE * shapes.length(start)
+    assert s.job(3, FramedShape('world', xyz(target + [far_by, 0.0])),
+                 values()).warm_start is None
+    assert s.job(4, FramedShape('world', xyz(target)),
+                 values(num_points=12)).warm_start is None          # another size
+
+
+def test_a_plan_that_collapses_the_cable_is_refused_and_one_beyond_reach_warned():
+    s = session()
+    line = np.column_stack([np.linspace(0.0, 0.69, 20), np.zeros(20)])
+    job, result = planned(s, line, line[::-1], num_steps=21)
+    refusal = s.refusal(job, result)
+    assert refusal.level is Level.ERROR
+    assert refusal.message.startswith('rejected: the plan compresses the cable to 0.0000 m at '
+                                      'step 10 (0 % of its 0.6900 m)')
+    job, result = planned(s, *tasks.task('QSW->HSW'))
+    assert s.refusal(job, result) is None
+    assert planned_report(job, result, 0.001).level is Level.OK
+    result.final_error = 0.006                                      # as scope_physical says
+    report = planned_report(job, result, 0.001)
+    assert report.level is Level.WARN and 'closest reachable one is 6.0 mm away' in report.message
+
+
+def test_a_replan_is_due_once_per_step_and_plans_the_remaining_steps_from_what_is_seen():
+    s = session()
+    start, target = tasks.task('QSW->HSW')
+    job, result = planned(s, start, target)
+    assert s.replan_job(values(), 0) is None                         # nothing streams
+    s.accept(result)
+    stream = s.stream_plan(job, result, 0)
+    assert s.replan_job(values(), 0) is None                         # no waypoint out yet
+    stream.take()
+    stream.take()
+    s.observe(xyz(result.trajectory[1]), 0)
+    replan = s.replan_job(values(), 0)
+    # Its step 0 is the slot the grippers are heading for; it ends in the plan's last slot.
+    assert replan.replan.step0_due_ns == stream.due_ns(1)
+    assert replan.settings.num_steps == len(result.trajectory) - 1
+    np.testing.assert_array_equal(replan.request.start, result.trajectory[1])
+    np.testing.assert_array_equal(replan.request.target, target)
+    assert replan.warm_start is result and replan.request.cable_length == result.cable_length
+    with pytest.raises(ShapeError, match='old, beyond max_shape_age'):
+        s.replan_job(values(), 10 * SECOND)                          # from a stale shape: none
+
+
+def test_a_replan_of_a_plan_that_no_longer_streams_is_dropped_without_a_word():
+    s = session()
+    job, result = planned(s, *tasks.task('QSW->HSW'))
+    s.accept(result)
+    stream = s.stream_plan(job, result, 0)
+    stream.take()
+    stream.take()
+    replan = s.replan_job(values(), 0)
+    request = replan.request
+    answer = plan(request.start, request.target, replan.settings.num_steps)
+    use = s.accept_replan(replan, answer)
+    assert use.used and not use.warning and s.replans == 1 and s.plan is answer
+    failed = plan(request.start, request.target, replan.settings.num_steps, path='closed_form',
+                  guide=1.5 * answer.trajectory)
+    use = s.accept_replan(replan, failed)
+    assert not use.used and use.warning.startswith('replan failed, the stream goes on')
+    s.accept(result)                                                # a newer plan
+    s.stream_plan(job, result, 0)
+    use = s.accept_replan(replan, answer)
+    assert not use.used and not use.warning and s.replans == 1
+
+
+def test_the_state_says_whether_the_planner_can_plan():
+    s = session()
+
+    def state(now_ns, limit=1.0, waiting=False):
+        return s.state_report(now_ns, limit, False, waiting, len)
+    assert (state(0, waiting=True).level, state(0, waiting=True).message) == (
+        Level.WARN, 'waiting for /clock (use_sim_time is true)')
+    assert state(0).message == 'waiting for current_shape'
+    s.observe(xyz(tasks.task('QSW->HSW')[0]), 0)
+    ready = state(SECOND // 2)
+    assert ready.level is Level.OK and ready.message == 'ready'
+    assert dict(ready.values)['current_shape_points'] == 20
+    stale = state(2 * SECOND)
+    assert stale.level is Level.WARN and stale.message.startswith('current_shape is stale')
+    assert state(2 * SECOND, limit=0.0).level is Level.OK

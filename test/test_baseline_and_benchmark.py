@@ -15,7 +15,7 @@ from scope_ros.baseline import energy_method
 from scope_ros.core import guides, shapes, Status
 from scope_ros.sim import tasks
 from scope_ros.tools import benchmark
-from scope_ros.tools.compiled import CompiledPlanner
+from scope_ros.tools.cvxpy_models import CompiledPlanner
 
 pytestmark = pytest.mark.numeric
 
@@ -170,7 +170,7 @@ def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits()
 
 
 def test_the_active_cone_benchmark_measures_certified_answers_beside_clarabel():
-    from scope_ros.tools import active_cones
+    from scope_ros.tools.bench import active_cones
     rows = active_cones.run(sizes=((8, 6),), progress=lambda _: None)
     assert [r['kind'] for r in rows] == ['stretched', 'longer middle']
     for r in rows:

@@ -241,7 +241,7 @@ def warm_and_forgotten(monkeypatch, kind, N, T):
     by wrapping the real band Cholesky.
     """
     from scope_ros.core import banded
-    from scope_ros.tools.active_cones import instance
+    from scope_ros.tools.bench.active_cones import instance
     start, target, guide = instance(kind, N, T)
     start2, target2, guide2 = instance(kind, N, T, 0.002)
     planner = core.Planner()
@@ -376,7 +376,7 @@ def test_an_n_point_input_with_a_near_duplicate_point_is_resampled():
 def test_an_interior_point_run_whose_late_newton_matrix_breaks_down_is_polished():
     # Taut cable, heavy guide: at its 16th iteration lam / s spans more than the band
     # Cholesky can hold (it used to return 'not converged', and auto went on to Clarabel).
-    from scope_ros.tools.active_cones import instance
+    from scope_ros.tools.bench.active_cones import instance
     N, T = 40, 15
     start, target, guide = instance('stretched', N, T)
     planner = core.Planner()
@@ -390,7 +390,7 @@ def test_a_cold_plan_starts_newton_from_the_plan_with_a_third_of_the_steps():
     # No warm start, many binding cones, T >= 30: the coarse plan's shapes and multipliers,
     # interpolated, start Newton (the interior-point method answered before). At this size
     # the multipliers must be on the fine plan's scale for Newton to settle in time.
-    from scope_ros.tools.active_cones import instance
+    from scope_ros.tools.bench.active_cones import instance
     N, T = 100, 100
     start, target, guide = instance('longer middle', N, T)
     planner = core.Planner()
@@ -414,7 +414,7 @@ def test_the_coarse_plan_is_resampled_linearly_in_time():
 
 def test_the_coarse_plan_and_the_paths_share_the_plans_time_limit(monkeypatch):
     from scope_ros.core import problem
-    from scope_ros.tools.active_cones import instance
+    from scope_ros.tools.bench.active_cones import instance
     N, T = 100, 100
     start, target, guide = instance('longer middle', N, T)
     limits = []
@@ -449,7 +449,7 @@ def test_the_coarse_plan_and_the_paths_share_the_plans_time_limit(monkeypatch):
 
 def test_only_the_problem_in_use_keeps_its_newton_factor():
     # A factor is up to MAX_BAND_BYTES, and the planner caches up to 64 problems.
-    from scope_ros.tools.active_cones import instance
+    from scope_ros.tools.bench.active_cones import instance
     planner = core.Planner()
     for N, T in ((30, 20), (20, 20)):
         start, target, guide = instance('stretched', N, T)

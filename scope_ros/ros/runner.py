@@ -16,7 +16,7 @@ import sys
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from scope_ros.ros.blas import limit_blas_threads
+from scope_ros.core.blas import limit_blas_threads
 
 SWITCH_INTERVAL = 2e-4
 """Seconds a thread runs before another may take the interpreter (Python's default: 5e-3)."""

@@ -10,42 +10,26 @@ summary (executed vs planned, final vs target) and writes a figure. By default t
 
 import argparse
 import os
-import signal
 import subprocess
 import sys
 import threading
 import time
 
-from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Path
 import numpy as np
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from scope_ros.core import shapes
+from scope_ros.core.blas import limit_blas_threads
 from scope_ros.ros import interface, messages
-from scope_ros.ros.blas import limit_blas_threads
 from scope_ros.ros.interface import LATCHED, PLAN_STATUS, RELIABLE, STATE_STATUS
 from scope_ros.ros.methods import METHODS
 from scope_ros.sim import tasks
 from scope_ros.sim.cable_model import CABLE_MODELS
 from scope_ros.tools import figures
+from scope_ros.tools.processes import Client, config_file, executable, Processes
 from trajectory_msgs.msg import MultiDOFJointTrajectory
-
-PACKAGE = 'scope_ros'
-
-
-def executable(name):
-    """Path of an installed executable, resolved as ``ros2 run scope_ros NAME`` does."""
-    return os.path.join(get_package_prefix(PACKAGE), 'lib', PACKAGE, name)
-
-
-def config_file(name):
-    """Path of an installed config file in share/scope_ros/config."""
-    return os.path.join(get_package_share_directory(PACKAGE), 'config', name)
 
 
 class Monitor(Node):
@@ -117,25 +101,6 @@ class Monitor(Node):
         return np.array(out)
 
 
-def _start(name, arguments, log_dir):
-    log = open(os.path.join(log_dir, f'{name}.log'), 'w', encoding='utf-8')
-    return subprocess.Popen([executable(name), *arguments], stdout=log,
-                            stderr=subprocess.STDOUT), log
-
-
-def _stop(processes):
-    for process, _ in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for process, log in processes:
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-        log.close()
-
-
 def parse_args(argv):
     """Parse the demo's command line."""
     parser = argparse.ArgumentParser(prog='demo', description=__doc__.split('\n')[0])
@@ -159,25 +124,17 @@ def run(args):
     os.makedirs(args.output_dir, exist_ok=True)
     start_name, target_name = tasks.TASKS[args.task]
     target = tasks.benchmark_shape(target_name, 20, 'target')
-    processes = []
-    context = Context()
-    rclpy.init(context=context)
-    monitor = Monitor(context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(monitor)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
-    began = time.monotonic()
-    try:
-        processes.append(_start('planner', [
+    with Client() as ros, Processes(args.output_dir) as processes:
+        monitor = ros.spin(Monitor(context=ros.context))
+        began = time.monotonic()
+        processes.start('planner', [
             '--ros-args', '--params-file', config_file('planner.yaml'),
             '-p', f'step_duration:={args.step_duration}', '-p', f'method:={args.method}',
-            '-p', f'guide:={"angle" if args.method == "scope_physical" else "linear"}'],
-            args.output_dir))
-        processes.append(_start('mock_gripper', [
+            '-p', f'guide:={"angle" if args.method == "scope_physical" else "linear"}'])
+        processes.start('mock_gripper', [
             '--ros-args', '--params-file', config_file('mock_gripper.yaml'),
             '-p', f'initial_shape:={start_name}', '-p', 'initial_placement:=start',
-            '-p', f'cable_model:={args.cable_model}'], args.output_dir))
+            '-p', f'cable_model:={args.cable_model}'])
         print(f'demo: planner ({args.method}) and mock_gripper ({args.cable_model}) started '
               f'(logs in {args.output_dir}/); task {args.task}')
         if not monitor.seen_shape.wait(args.timeout):
@@ -197,12 +154,6 @@ def run(args):
         settled = monitor.settled.wait(max(args.timeout - (sent_at - began), 1.0))
         executed_for = time.monotonic() - sent_at
         return _summarise(args, monitor, target, settled, executed_for)
-    finally:
-        _stop(processes)
-        executor.shutdown()
-        spinner.join()
-        monitor.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def _summarise(args, monitor, target, settled, executed_for):

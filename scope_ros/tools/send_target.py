@@ -24,8 +24,8 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
+from scope_ros.core.blas import limit_blas_threads
 from scope_ros.ros import interface, messages
-from scope_ros.ros.blas import limit_blas_threads
 from scope_ros.ros.interface import PLAN_STATUS, REQUESTS
 from scope_ros.sim import tasks
 from std_msgs.msg import Header

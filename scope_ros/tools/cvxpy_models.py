@@ -1,5 +1,8 @@
 """
-SCOPE as one compiled cvxpy model: how a cvxpy user makes it fast (the benchmark's ``full``).
+SCOPE in cvxpy, the two ways a cvxpy user writes it: plain, and compiled (the benchmark's).
+
+``plain_scope`` builds the problem anew for every call, one variable per step, as the paper's
+Algorithm 1 reads. ``CompiledCvxpy`` is one compiled model (the benchmark's ``full``).
 
 The model is DPP: its Parameters (start, target, guide, l0) change between plans and it compiles
 once per size and weights (the weights are compiled in: ``w * sum_squares(...)`` of an
@@ -45,6 +48,51 @@ def solve_with_clarabel(problem, options):
     if status in cp.settings.INACCURATE:
         return Status.INACCURATE, 'the solver stopped before certifying an optimum'
     return Status.SOLVER_ERROR, f'solver error: {status}'
+
+
+def plain_scope(start, target, guide, num_steps, w_smooth, w_guide, segment_length):
+    """
+    Solve SCOPE the plain way: build the cvxpy problem for this call, solve it with Clarabel.
+
+    Parameters
+    ----------
+    start : numpy.ndarray, shape (N, d)
+        The hard first shape.
+    target : numpy.ndarray, shape (N, d)
+        The hard last shape.
+    guide : numpy.ndarray, shape (T, N, d)
+        The guide trajectory.
+    num_steps : int
+        T.
+    w_smooth : float
+        w1.
+    w_guide : float
+        w2.
+    segment_length : float
+        l0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (T, N, d), or None if the status is not optimal
+
+    """
+    import cvxpy as cp
+    T = num_steps
+    p = [cp.Variable(start.shape) for _ in range(T)]
+    constraints = [p[0] == start, p[-1] == target]
+    # The cones of the fixed start and target are checks on data, not constraints; written as
+    # constraints they leave no strictly feasible point when a segment is exactly l0 long.
+    constraints += [cp.norm(p[t][1:] - p[t][:-1], 2, axis=1) <= segment_length
+                    for t in range(1, T - 1)]
+    smooth = sum(cp.sum_squares(p[t + 1] - p[t]) for t in range(T - 1))
+    guided = sum(cp.sum_squares(p[t][1:-1] - guide[t][1:-1]) for t in range(1, T - 1))
+    problem = cp.Problem(cp.Minimize(w_smooth * smooth + w_guide * guided), constraints)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)
+        problem.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
+    if problem.status != cp.OPTIMAL:
+        return None
+    return np.array([v.value for v in p])
 
 
 class CompiledCvxpy(SolvePath):

@@ -17,14 +17,13 @@ than the cable over the middle third of its nodes (some bind). At N = T = 20, 10
 Accuracy is the largest node distance from the certified optimum, over the cable's length.
 """
 
-import time
-
 import numpy as np
 from scope_ros.core import guides, Planner
 from scope_ros.core.instance import Frame, make_instance
 from scope_ros.core.solvers import Start
 from scope_ros.sim import tasks
-from scope_ros.tools.benchmark import plain_scope, timed
+from scope_ros.tools.bench.timing import timed_median
+from scope_ros.tools.cvxpy_models import plain_scope
 
 SIZES = ((20, 20), (100, 100), (200, 100))
 """(N, T) measured."""
@@ -47,25 +46,6 @@ def instance(kind, num_points, num_steps, shift=0.0):
     return start, target, guide
 
 
-def _timed(call, repeats, setup=None):
-    """
-    Return (median time of ``repeats`` calls after a warm-up, the last result).
-
-    ``setup`` runs, untimed, before each call: it puts the planner in the state the call is
-    meant to see (nothing kept for a cold plan, the previous plan just made for a warm one).
-    """
-    if setup is None:
-        _, times, result = timed(call, repeats)
-        return float(np.median(times)), result
-    times = []
-    for _ in range(repeats + 1):
-        setup()
-        began = time.perf_counter()
-        result = call()
-        times.append(time.perf_counter() - began)
-    return float(np.median(times[1:])), result
-
-
 def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
     """Measure one kind and size; return a dict of the figures."""
     repeats = REPEATS.get(num_points, 1)
@@ -73,8 +53,8 @@ def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
     start, target, guide = instance(kind, num_points, num_steps)
     start2, target2, guide2 = instance(kind, num_points, num_steps, 0.002)
     problem = planner.problem(num_points, num_steps, 2, 1.0, w_guide)
-    cold_s, cold = _timed(lambda: planner.plan(start2, target2, num_steps, guide=guide2,
-                                               w_guide=w_guide), repeats, problem.forget)
+    cold_s, cold = timed_median(lambda: planner.plan(
+        start2, target2, num_steps, guide=guide2, w_guide=w_guide), repeats, problem.forget)
     previous = None
 
     def plan_previous():
@@ -82,15 +62,15 @@ def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
         nonlocal previous
         problem.forget()
         previous = planner.plan(start, target, num_steps, guide=guide, w_guide=w_guide)
-    warm_s, warm = _timed(lambda: planner.plan(start2, target2, num_steps, guide=guide2,
-                                               w_guide=w_guide, warm_start=previous),
-                          repeats, plan_previous)
-    conic_s, conic = _timed(lambda: planner.plan(start2, target2, num_steps, guide=guide2,
-                                                 w_guide=w_guide, path='conic'), repeats)
+    warm_s, warm = timed_median(lambda: planner.plan(
+        start2, target2, num_steps, guide=guide2, w_guide=w_guide, warm_start=previous),
+        repeats, plan_previous)
+    conic_s, conic = timed_median(lambda: planner.plan(
+        start2, target2, num_steps, guide=guide2, w_guide=w_guide, path='conic'), repeats)
     given = make_instance(problem.dims, start2, target2, guide2)
     frame = Frame.of(given)
     local = frame.instance(given)
-    raw_s, raw = _timed(lambda: problem.path('conic').solve(local, Start()), repeats)
+    raw_s, raw = timed_median(lambda: problem.path('conic').solve(local, Start()), repeats)
     optimum = cold.trajectory
     length = cold.cable_length
 
@@ -111,7 +91,7 @@ def row(kind, num_points, num_steps, w_guide=10.0, plain=True):
                                    else frame.from_local(raw.trajectory)),
            'plain_s': float('nan'), 'plain_error': float('nan')}
     if plain:
-        plain_s, plain_plan = _timed(lambda: plain_scope(
+        plain_s, plain_plan = timed_median(lambda: plain_scope(
             start2, target2, guide2, num_steps, 1.0, w_guide, cold.segment_length), 1)
         out.update(plain_s=plain_s, plain_error=error(plain_plan))
     return out

@@ -9,23 +9,17 @@ planner's 1 Hz state status meanwhile: a callback that held the planner's execut
 as a gap.
 """
 
-import os
-import signal
-import subprocess
 import threading
 import time
 
-from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 import numpy as np
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from scope_ros.ros import interface, messages
 from scope_ros.sim import tasks
+from scope_ros.tools.processes import Client, config_file, Processes
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -33,7 +27,7 @@ WAIT = 60.0
 """Seconds to wait for any one answer."""
 
 
-class Client(Node):
+class LatencyClient(Node):
     """Publishes the current shape and targets; notes when plans and statuses arrive."""
 
     def __init__(self, **kwargs):
@@ -102,41 +96,15 @@ class Client(Node):
         return arrived - began, plan[0]
 
 
-def _planner(extra):
-    prefix = get_package_prefix('scope_ros')
-    share = get_package_share_directory('scope_ros')
-    return subprocess.Popen(
-        [os.path.join(prefix, 'lib', 'scope_ros', 'planner'), '--ros-args', '--params-file',
-         os.path.join(share, 'config', 'planner.yaml'), '-p', 'step_duration:=0.01', *extra],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-
 def _session(extra, work):
     """Start a planner process and a client; run ``work(client)``; stop both."""
-    context = Context()
-    rclpy.init(context=context)
-    client = Client(context=context)
-    executors = [SingleThreadedExecutor(context=context) for _ in range(2)]
-    executors[0].add_node(client)
-    executors[1].add_node(client.receiver)
-    spinners = [threading.Thread(target=e.spin, daemon=True) for e in executors]
-    for spinner in spinners:
-        spinner.start()
-    planner = _planner(extra)
-    try:
+    with Client() as ros, Processes() as processes:
+        client = ros.spin(LatencyClient(context=ros.context))
+        ros.spin(client.receiver)
+        processes.start('planner', [
+            '--ros-args', '--params-file', config_file('planner.yaml'),
+            '-p', 'step_duration:=0.01', *extra])
         return work(client)
-    finally:
-        planner.send_signal(signal.SIGINT)
-        try:
-            planner.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            planner.kill()
-        for executor, spinner in zip(executors, spinners):
-            executor.shutdown()
-            spinner.join()
-        client.receiver.destroy_node()
-        client.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def _switch_to(client, start, target):

@@ -1,0 +1,122 @@
+"""
+Time and memory per plan over N x T (``benchmark --scaling``), each point in a fresh process.
+
+QSW -> HSW with the angle guide; each (N, T) and path runs in a process of its own (``python -m
+scope_ros.tools.bench.scaling N T PATH``), so that its peak memory is its own.
+"""
+
+import json
+import os
+import resource
+import subprocess
+import sys
+
+import numpy as np
+
+from scope_ros.core import guides, Planner
+from scope_ros.sim import tasks
+from scope_ros.tools.bench.timing import timed
+from scope_ros.tools.cvxpy_models import CompiledPlanner
+from scope_ros.tools.report import ms, progress, write_csv
+
+SCALING_N = (20, 50, 100, 200)
+SCALING_T = (20, 50, 100)
+
+
+def scaling_point(num_points, num_steps, path):
+    """Measure one (N, T) in this process: times and peak memory of a plan; return a dict."""
+    start = tasks.benchmark_shape('QSW', num_points, 'start')
+    target = tasks.benchmark_shape('HSW', num_points, 'target')
+    guide = guides.angle(start, target, num_steps)
+    before = _reset_peak_memory()
+    if path == 'full':
+        planner, options = CompiledPlanner(), {}
+    else:
+        planner, options = Planner(), {'path': path}
+    first, times, result = timed(
+        lambda: planner.plan(start, target, num_steps, guide=guide, **options), 3)
+    return {'N': num_points, 'T': num_steps, 'path': path, 'status': result.status.value,
+            'solve_path': result.solve_path, 'first_call_s': first,
+            'median_s': float(np.median(times)),
+            'peak_memory_mb': (_memory_kb('VmHWM') - before) / 1024.0}
+
+
+def _memory_kb(field):
+    """Return a /proc/self/status memory figure (kB): VmRSS now, or VmHWM, the peak."""
+    with open('/proc/self/status', encoding='utf-8') as stream:
+        for line in stream:
+            if line.startswith(field + ':'):
+                return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def _reset_peak_memory():
+    """Reset the peak (VmHWM) to the current RSS, so the peak measures what follows; return RSS."""
+    try:
+        with open('/proc/self/clear_refs', 'w', encoding='utf-8') as stream:
+            stream.write('5')       # Linux: reset the resident-set high-water mark
+    except OSError:
+        pass
+    return _memory_kb('VmRSS')
+
+
+def run_scaling(output_dir, paths=('auto', 'conic', 'full'), timeout=900):
+    """Measure every (N, T) of the grid, each in a fresh process; write CSV and a plot."""
+    rows = []
+    for path in paths:
+        for n in SCALING_N:
+            for t in SCALING_T:
+                progress(f'scaling: N={n} T={t} path={path}')
+                command = [sys.executable, '-m', 'scope_ros.tools.bench.scaling', str(n), str(t),
+                           path]
+                try:
+                    done = subprocess.run(command, capture_output=True, text=True,
+                                          timeout=timeout)
+                    error = done.stderr.strip().splitlines()[-1:] if done.returncode else None
+                except subprocess.TimeoutExpired:
+                    done, error = None, [f'timed out after {timeout} s']
+                if error is None:
+                    rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
+                    continue
+                # A failed point is a result too (cvxpy's DPP tensor outgrows memory).
+                rows.append({'N': n, 'T': t, 'path': path, 'status': f'failed: {error[0]}',
+                             'solve_path': '', 'first_call_s': float('nan'),
+                             'median_s': float('nan'), 'peak_memory_mb': float('nan')})
+    write_csv(os.path.join(output_dir, 'scaling.csv'), rows)
+    from scope_ros.tools import figures
+    fig, axes = figures.plt.subplots(1, 2, figsize=(11.0, 4.2), dpi=110)
+    for path, marker in zip(paths, ('o', 's', '^')):
+        for t in SCALING_T:
+            sel = [r for r in rows if r['path'] == path and r['T'] == t
+                   and np.isfinite(r['median_s'])]
+            n = [r['N'] for r in sel]
+            axes[0].loglog(n, [r['median_s'] for r in sel], marker=marker,
+                           label=f'{path}, T={t}')
+            axes[1].loglog(n, [max(r['peak_memory_mb'], 0.1) for r in sel], marker=marker,
+                           label=f'{path}, T={t}')
+    axes[0].set(xlabel='N (nodes)', ylabel='warm plan time (s)', title='time per plan')
+    axes[1].set(xlabel='N (nodes)', ylabel='peak memory added (MB)', title='memory per plan')
+    for ax in axes:
+        ax.grid(True, which='both', linewidth=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(output_dir, 'scaling.png'))
+    figures.plt.close(fig)
+    return rows
+
+
+def scaling_markdown(rows):
+    """Return the scaling results as a Markdown table."""
+    lines = ['| path asked | N | T | answered by | status | first call (ms) '
+             '| warm median (ms) | peak memory (MB) |', '|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        lines.append(f"| {r['path']} | {r['N']} | {r['T']} | {r['solve_path']} "
+                     f"| {r['status']} | {ms(r['first_call_s'])} | {ms(r['median_s'])} "
+                     f"| {r['peak_memory_mb']:.0f} |")
+    return '\n'.join(lines) + '\n'
+
+
+if __name__ == '__main__':
+    from scope_ros.core.blas import limit_blas_threads
+    limit_blas_threads()
+    print(json.dumps(scaling_point(int(sys.argv[1]), int(sys.argv[2]), sys.argv[3])))

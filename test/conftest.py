@@ -22,9 +22,8 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random().randint(10, 100)))
 
 def pytest_report_header(config):
     """Say which CPU code paths numpy and OpenBLAS run (make test-portable pins them down)."""
-    import platform
-
     import numpy
+    from scope_ros.tools.report import cpu_name
     from threadpoolctl import threadpool_info
     features = numpy._core._multiarray_umath.__cpu_features__
     dispatch = [name for name in ('X86_V3', 'X86_V4', 'AVX512_ICL', 'AVX512_SPR')
@@ -32,14 +31,7 @@ def pytest_report_header(config):
     disabled = os.environ.get('NPY_DISABLE_CPU_FEATURES', '')
     kernels = sorted({info.get('architecture', '?') for info in threadpool_info()
                       if info.get('user_api') == 'blas'})
-    cpu = platform.machine()
-    try:
-        with open('/proc/cpuinfo', encoding='utf-8') as stream:
-            cpu = next(line.split(':', 1)[1].strip() for line in stream
-                       if line.startswith('model name'))
-    except (OSError, StopIteration):
-        pass
-    return (f'cpu: {cpu}; numpy dispatch available '
+    return (f'cpu: {cpu_name()}; numpy dispatch available '
             f'{" ".join(dispatch) or "baseline only"}, disabled "{disabled}"; OpenBLAS kernels '
             f'{", ".join(kernels)}')
 

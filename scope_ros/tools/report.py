@@ -11,18 +11,21 @@ import platform
 import numpy as np
 
 
+def cpu_name():
+    """Return the CPU's model name (Linux's /proc/cpuinfo), or the machine type."""
+    try:
+        with open('/proc/cpuinfo', encoding='utf-8') as stream:
+            return next(line.split(':', 1)[1].strip() for line in stream
+                        if line.startswith('model name'))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
 def machine_description():
     """Return a one-line description of this machine and its solver stack."""
     import clarabel
     import cvxpy
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open('/proc/cpuinfo', encoding='utf-8') as stream:
-            cpu = next(line.split(':', 1)[1].strip() for line in stream
-                       if line.startswith('model name'))
-    except (OSError, StopIteration):
-        pass
-    return (f'{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, '
+    return (f'{cpu_name()}, {os.cpu_count()} cores, Python {platform.python_version()}, '
             f'cvxpy {cvxpy.__version__}, Clarabel {clarabel.__version__}, '
             f'numpy {np.__version__}')
 

@@ -20,6 +20,7 @@ def test_scope_in_space_is_the_interpolation_and_the_refinement_keeps_lengths():
         shapes.length(start), abs=1e-5)
     result = core.plan(start, target, 12)
     assert result.success and result.trajectory.shape == (12, 20, 3)
+    assert result.solve_path == 'closed_form' and result.gap == 0.0, result.solve_path
     s = np.linspace(0, 1, 12)[:, None, None]
     np.testing.assert_allclose(result.trajectory, (1 - s) * start + s * target, rtol=0,
                                atol=closed_form_error(12, 1.0, 0.1, np.abs(start).max()))
@@ -35,6 +36,15 @@ def test_the_angle_guide_in_space_keeps_segment_lengths():
     np.testing.assert_allclose(shapes.segment_lengths(guide), expected, rtol=1e-9)
     np.testing.assert_array_equal(guide[-1], target)
     assert np.ptp(guide[4][:, 2]) > 0.01          # it leaves the plane on the way
+    # On the great circle at a constant rate: slerp's formula, written apart.
+    a, b = (d / np.linalg.norm(d, axis=1, keepdims=True)
+            for d in (shapes.segments(start), shapes.segments(target)))
+    theta = np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0))
+    turning = np.sin(theta) > 1e-3                # elsewhere the circle is not defined by a, b
+    slerp = (np.sin((1 - s[..., None]) * theta[:, None]) * a
+             + np.sin(s[..., None] * theta[:, None]) * b) / np.sin(theta)[:, None]
+    directions = shapes.segments(guide) / shapes.segment_lengths(guide)[..., None]
+    np.testing.assert_allclose(directions[:, turning], slerp[:, turning], rtol=0, atol=1e-9)
 
 
 def test_2d_mode_refuses_what_3d_mode_plans():

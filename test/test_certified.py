@@ -6,6 +6,8 @@ objective's gradient written out in numpy, and the problem as the paper writes i
 (test/reference.py) solved by a second solver, ECOS.
 """
 
+import dataclasses
+
 from bounds import (assert_same_optimum, certified_radius, closed_form_error, EPS,
                     POSITION_FLOOR, RELATIVE_GAP, solve_error)
 from helpers import random_shape
@@ -250,15 +252,19 @@ def warm_and_forgotten(monkeypatch, kind, N, T):
     monkeypatch.setattr(banded.BandedCone, 'factor',
                         lambda self, *args: factorised.append(1) or real(self, *args))
     plans, counts = [], []
-    for forget in (False, True):
+    for forget, informed in ((False, True), (True, True), (True, False)):
         first = planner.plan(start, target, T, guide=guide, w_guide=10.0)
         if forget:
             planner.problem(N, T, 2, 1.0, 10.0).forget()
+        if not informed:
+            # The same active set without the multipliers' values.
+            first = dataclasses.replace(first, multipliers=np.where(
+                first.multipliers > 0.0, np.finfo(float).tiny, 0.0))
         factorised.clear()
         plans.append(planner.plan(start2, target2, T, guide=guide2, w_guide=10.0,
                                   warm_start=first))
         counts.append(len(factorised))
-    kept, forgotten = plans
+    kept, forgotten, _ = plans
     assert kept.success and forgotten.success and kept.solve_path == 'active_set'
     assert_same_optimum(kept, forgotten, guide2, 1.0, 10.0)
     return plans, counts
@@ -275,6 +281,8 @@ def test_a_warm_start_steps_on_the_previous_plans_newton_factor(monkeypatch, kin
     # The previous plan's factor is Newton's matrix at the warm start, up to that plan's last
     # few chord steps: it spares at least the first factorisation.
     assert counts[0] < counts[1]
+    # Its multipliers make the first matrix Newton's: without them it takes more.
+    assert counts[1] < counts[2]
 
 
 def test_chord_steps_on_a_kept_factor_go_on_through_a_stalled_step():
@@ -290,6 +298,8 @@ def test_chord_steps_on_a_kept_factor_go_on_through_a_stalled_step():
     assert chord_expired([1e-4, 1e-6], 2e-5)
     # Near rounding level nothing is renewed: a new factor has nothing left to gain.
     assert not chord_expired([1e-4, 9e-11], 9e-11)
+    assert not chord_expired([1e-4, 1e-12], 9e-11)           # not a divergence there
+    assert not chord_expired([6e-11, 5e-11, 4e-11], 3e-11)   # nor a stall
 
 
 @pytest.mark.parametrize('offset', (0.0, 100.0, 1e4))
@@ -341,6 +351,15 @@ def test_the_inextensible_refinement_does_not_run_away_where_it_used_to_diverge(
     for iterations in (10, 30, 60):
         refined = problem.refine(first.trajectory, guide, rest, max_iterations=iterations)
         assert squared_errors(refined.trajectory) < initial, iterations
+    # The line search's own rule, iterate by iterate (the refinement is deterministic: the
+    # k-th iterate is the answer with max_iterations=k): below the worst of the ten before.
+    errors = [initial]
+    for k in range(1, inextensible.MAX_ITERATIONS + 1):
+        refined = problem.refine(first.trajectory, guide, rest, max_iterations=k)
+        if refined.iterations < k:
+            break
+        errors.append(squared_errors(refined.trajectory))
+        assert errors[-1] < max(errors[-1 - inextensible.NONMONOTONE:-1]), k
 
 
 def test_the_inextensible_refinement_honours_its_time_limit():
@@ -410,6 +429,14 @@ def test_the_coarse_plan_is_resampled_linearly_in_time():
     # Two products of numbers of order 1 per entry: a few roundings.
     np.testing.assert_allclose(_resample(values, 34), expected, rtol=0,
                                atol=4 * EPS * np.abs(values).max())
+    # Values that are not one line: each fine time between its two coarse neighbours
+    # (a line's values are the same whichever segment is extended to a time).
+    kinked = np.random.default_rng(5).normal(size=(12, 2, 2))
+    position = np.linspace(0.0, 11.0, 34)
+    between = np.stack([np.interp(position, np.arange(12.0), column)
+                        for column in kinked.reshape(12, -1).T], axis=1).reshape(34, 2, 2)
+    np.testing.assert_allclose(_resample(kinked, 34), between, rtol=0,
+                               atol=4 * EPS * np.abs(kinked).max())
 
 
 def test_the_coarse_plan_and_the_paths_share_the_plans_time_limit(monkeypatch):

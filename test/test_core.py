@@ -19,6 +19,9 @@ def test_resample_keeps_ends_and_spaces_nodes_at_equal_arc_length():
                        np.column_stack([1 + 0 * leg[1:], leg[1:]])])
     out = shapes.resample(curve, 5)
     np.testing.assert_allclose(out, [[0, 0], [0.5, 0], [1, 0], [1, 0.5], [1, 1]], atol=1e-12)
+    # The ends exactly as given (the grippers hold them): 0.7 + (0.1 - 0.7) is not 0.1.
+    back = np.array([[1.0, 0.0], [0.7, 0.0], [0.1, 0.0]])
+    np.testing.assert_array_equal(shapes.resample(back, 4)[[0, -1]], back[[0, -1]])
 
 
 def test_resample_of_an_evenly_spaced_shape_is_the_shape():
@@ -30,6 +33,7 @@ def test_length_error_and_smoothness_of_known_shapes():
     straight = np.column_stack([np.linspace(0, 1, 11), np.zeros(11)])
     assert shapes.length(straight) == pytest.approx(1.0)
     assert shapes.length_error(straight * 0.9, 1.0) == pytest.approx(0.1)
+    assert shapes.length_error(straight * 1.1, 1.0) == pytest.approx(0.1)     # stretched too
     trajectory = np.stack([straight, straight + [0.0, 0.1], straight + [0.0, 0.3]])
     assert shapes.smoothness(trajectory) == pytest.approx(11 * (0.1 ** 2 + 0.2 ** 2))
     left, right = shapes.end_yaws(np.array([[0, 0], [0, 1], [1, 1], [1, 0]], float))
@@ -102,6 +106,8 @@ def test_with_the_linear_guide_the_optimum_is_the_linear_interpolation(name):
     start, target = tasks.task(name)
     result = core.plan(start, target, 20, w_smooth=1.0, w_guide=0.1)
     assert result.success and result.status is Status.OPTIMAL, result.reason
+    # The closed form answered (a fallback path polished by Newton gets the same numbers).
+    assert result.solve_path == 'closed_form' and result.gap == 0.0, result.solve_path
     s = np.linspace(0.0, 1.0, 20)[:, None, None]
     interpolation = (1.0 - s) * start + s * target
     # The closed form is exact: only rounding separates it from the interpolation.

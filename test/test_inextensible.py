@@ -52,13 +52,16 @@ def test_the_banded_schur_step_equals_the_conjugate_gradient_step(monkeypatch):
                                atol=10 * inextensible.SEGMENT_TOLERANCE)
 
 
-def test_a_refinement_that_cannot_converge_is_a_failure():
+def test_a_refinement_that_cannot_converge_is_a_failure(monkeypatch):
     start, target = tasks.task('I->S')
     problem = inextensible.InextensibleProblem((20, 20, 2), 1.0, 0.1)
     first = core.plan(start, target, 20)
+    # Steps counted: two iterations are two linearised QPs solved, not three.
+    steps, step = [], problem._step
+    monkeypatch.setattr(problem, '_step', lambda *a, **k: steps.append(1) or step(*a, **k))
     refined = problem.refine(first.trajectory, guides.linear(start, target, 20),
                              shapes.length(start) / 19, max_iterations=2)
-    assert not refined.converged and refined.iterations == 2
+    assert not refined.converged and refined.iterations == 2 and len(steps) == 2
 
 
 def test_conjugate_gradients_stop_at_the_deadline_within_a_step(monkeypatch):

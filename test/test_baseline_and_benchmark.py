@@ -13,6 +13,8 @@ from scipy.optimize import approx_fprime
 from scope_ros import baseline, core, rod
 from scope_ros.baseline import energy_method
 from scope_ros.core import guides, shapes, Status
+from scope_ros.core.instance import Frame, make_instance
+from scope_ros.core.solvers import Start
 from scope_ros.sim import tasks
 from scope_ros.tools import benchmark
 from scope_ros.tools.cvxpy_models import CompiledPlanner
@@ -39,6 +41,14 @@ def test_the_baseline_profiles_keep_segments_at_rest_length_and_end_at_the_targe
     assert len(profiles) - 1 == abs(int(np.floor((target[k, 1] - start[k, 1]) / (0.2 * l_s))))
     weights = energy_method.control_weights(10)
     assert weights[0] == weights[-1] == 1.5e6 and weights[4] == 1.5e6 + 20
+    # Each segment turns the short way round, also where its angle crosses +-pi (both shapes
+    # turned half a turn): never further from its start angle than its target is. Each node is
+    # a sum of up to N rounded segments: angles are off by at most about N eps.
+    a, b = (np.arctan2(*shapes.segments(-shape)[:, ::-1].T) for shape in (start, target))
+    for profile in energy_method.profiles(-start, -target, l_s):
+        turned = np.arctan2(*shapes.segments(profile)[:, ::-1].T)
+        assert np.all(np.abs(guides.wrap_angle(turned - a))
+                      <= np.abs(guides.wrap_angle(b - a)) + 10 * len(start) * np.finfo(float).eps)
 
 
 def test_the_baseline_reaches_the_target_within_its_stopping_tolerance():
@@ -53,6 +63,10 @@ def test_the_baseline_reaches_the_target_within_its_stopping_tolerance():
     planned = baseline.plan(start, target, 7)
     assert planned.status is Status.CONVERGED and planned.trajectory.shape == (7, 10, 2)
     np.testing.assert_array_equal(planned.trajectory[-1], result.states[-1])
+    # With a quarter of the step bound a profile takes several iterations, and still converges.
+    slow = baseline.solve(start, target, step_bound=energy_method.STEP_BOUND / 4)
+    assert slow.converged
+    assert slow.iterations > len(energy_method.profiles(start, target, shapes.length(start) / 9))
 
 
 @pytest.mark.parametrize('name', tuple(tasks.TASKS))
@@ -65,6 +79,14 @@ def test_the_angle_guide_keeps_every_segment_at_its_length(name):
     np.testing.assert_allclose(shapes.segment_lengths(guide), expected, rtol=1e-9)
     np.testing.assert_array_equal(guide[0], start)
     np.testing.assert_array_equal(guide[-1], target)
+    # Rounding of a chain of N segments: N eps L.
+    rounding = len(start) * np.finfo(float).eps * shapes.length(start)
+    # Its centroid moves on the straight line between the two shapes' centroids.
+    np.testing.assert_allclose(guide.mean(axis=1), (1 - s) * start.mean(axis=0)
+                               + s * target.mean(axis=0), rtol=0, atol=rounding)
+    # Segments turn the short way round, also where their angles cross +-pi: both shapes turned
+    # half a turn give the guide turned half a turn.
+    np.testing.assert_allclose(guides.angle(-start, -target, 15), -guide, rtol=0, atol=rounding)
     # It is not the linear interpolation, which compresses the cable.
     assert shapes.length_error(guides.linear(start, target, 15), shapes.length(start)).max() \
         > 100 * shapes.length_error(guide, shapes.length(start)).max()
@@ -159,10 +181,19 @@ def test_the_persistent_conic_solver_re_solves_new_data_and_reports_its_limits()
     for trial in range(4):       # the first assembles the solver, the others update q and b
         start, target = random_shape(rng, 9, 0.05), random_shape(rng, 9, 0.05)
         guide = 1.3 * guides.linear(start, target, 8)
-        conic = problem.solve(start, target, guide, path='conic')
-        full = compiled.plan(start, target, 8, guide, 1.0, 5.0)
+        # b holds l0 (over the cable's length): a new bound each time.
+        l0 = 0.05 * (1.0 + 0.1 * trial)
+        conic = problem.solve(start, target, guide, path='conic', segment_length=l0)
+        full = compiled.plan(start, target, 8, guide, 1.0, 5.0, segment_length=l0)
         assert conic.success and conic.compiled == (trial == 0), conic.status
         assert_same_optimum(conic, full, guide, 1.0, 5.0)
+        # Clarabel's own answer, before the polish: within its stopping rule of the optimum.
+        given = make_instance(problem.dims, start, target, guide, segment_length=l0)
+        frame = Frame.of(given)
+        local = problem.path('conic').solve(frame.instance(given), Start())
+        raw = frame.from_local(local.trajectory)
+        tolerance = clarabel_radius(raw, guide, 1.0, 5.0) + certified_radius(conic)
+        assert np.abs(raw - conic.trajectory).max() <= tolerance, trial
     limited = problem.solve(start, target, guide, path='conic', max_iter=1)
     assert not limited.success and limited.trajectory is None
     assert limited.status is Status.ITERATION_LIMIT

@@ -108,6 +108,15 @@ def test_closed_loop_replans_stream_from_where_a_held_back_gripper_is(ros):
           'were more than 5 mm from the first plan')
     assert planner.replans >= 5 and len(plans) == planner.replans + 1
     assert from_replans >= 5
+    # Each replan starts from a shape the mock measured (SCOPE keeps its start, up to the
+    # frame's rounding), and most from where the held-back grippers had got to.
+    measured = np.array([messages.path_to_points(m)[:, :2] for m in loop.current.messages])
+    moved = 0
+    for trajectory, _ in plans[1:]:
+        nearest = np.abs(measured - trajectory[0]).max(axis=(1, 2)).min()
+        assert nearest <= 1e-8 * shapes.length(start), nearest
+        moved += bool(np.abs(trajectory[0] - start).max() > 5e-3)
+    assert moved >= 5, moved
     assert closed[0] <= 5e-3
 
 
@@ -138,6 +147,16 @@ def test_scope_physical_closed_loop_brings_the_rod_where_it_planned(ros):
           f'the target, planned {1e3 * planner.plan.final_error:.2f} mm; first plan '
           f'{1e3 * shapes.shape_error(first[-1], target)[0]:.2f} mm')
     assert planner.replans >= 3
+    # A replan continues the plan (it is warm-started from it): the steps it has left to the
+    # last, which it chooses again, are the plan's, as the cable took the plan's shapes.
+    step_ns = 100_000_000
+    stamps = [messages.time_nanoseconds(m.header.stamp) for m in loop.plans.messages]
+    worst = 0.0
+    for msg, stamp in zip(loop.plans.messages[1:], stamps[1:]):
+        replan, _ = messages.trajectory_from_msg(msg)
+        k = (stamp - stamps[0]) // step_ns
+        worst = max(worst, float(np.abs(replan[1:-1] - first[k + 1:-1]).max(initial=0.0)))
+    assert worst <= 1e-4, worst          # test_physical's replan bound
     # Replanned from shapes measured mid-motion, the cable still comes to rest as close to the
     # target as the first plan predicted, within half a millimetre, and within the 5 mm the
     # planner warns beyond.

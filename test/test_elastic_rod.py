@@ -47,6 +47,18 @@ def test_the_rods_history_matters():
     # Same final poses, mirror-image shapes: where the rod ends depends on how it got there.
     assert abs(finals[0][4, 1]) > 0.02 and finals[0][4, 1] * finals[1][4, 1] < 0
     np.testing.assert_allclose(finals[0] * [1, -1], finals[1], atol=1e-4)
+    # One update goes through the poses in between, as a real cable does: a bowed-up rod whose
+    # grippers turn past straight ahead in one update stays up, as one turned slowly does.
+    up, turned = ((GripperPose(np.array([0.1, 0.0]), yaw), GripperPose(np.array([0.6, 0.0]), -yaw))
+                  for yaw in (0.8, -0.5))
+    at_once, slowly = ElasticRod(straight()), ElasticRod(straight())
+    at_once.update(*up), slowly.update(*up)
+    for yaw in np.linspace(0.8, -0.5, 131)[1:]:                     # 0.01 rad per update
+        slowly.update(GripperPose(np.array([0.1, 0.0]), yaw),
+                      GripperPose(np.array([0.6, 0.0]), -yaw))
+    shape = at_once.update(*turned)
+    assert shape[4, 1] > 0.02
+    np.testing.assert_allclose(shape, slowly.shape, atol=1e-4)
 
 
 def test_the_mock_gripper_drives_the_rod_with_its_yaw():

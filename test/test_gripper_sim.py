@@ -30,6 +30,8 @@ def send(sim, trajectory, k, stamp_ns=0):
 def test_shape_at_interpolates_between_steps():
     trajectory = np.arange(3 * 2 * 2, dtype=float).reshape(3, 2, 2)
     np.testing.assert_allclose(shape_at(trajectory, 0.5), 0.5 * (trajectory[0] + trajectory[1]))
+    bent = trajectory ** 2          # not linear in the step: only its two neighbours give it
+    np.testing.assert_allclose(shape_at(bent, 0.7), 0.3 * bent[0] + 0.7 * bent[1])
     np.testing.assert_allclose(shape_at(trajectory, 2.0), trajectory[2])
     np.testing.assert_allclose(shape_at(trajectory, 9.0), trajectory[2])
 
@@ -58,6 +60,14 @@ def test_grippers_move_at_their_bounded_speed_and_the_cable_keeps_pace():
     assert 0.0 < fraction < 1.0 and sim.progress == pytest.approx(fraction, rel=1e-12)
     np.testing.assert_allclose(sim.shape, (1 - fraction) * trajectory[0]
                                + fraction * trajectory[1], rtol=0, atol=1e-12)
+    # Where the two grippers have different ways to go, the cable keeps pace with the slower.
+    trajectory, sim = plan_and_sim(max_speed=0.01)
+    trajectory[1:, -1] += [0.01, 0.0]
+    sim.set_plan(trajectory, 0, np.arange(5) * 0.1)
+    send(sim, trajectory, 1)
+    sim.advance(1.0)
+    ways = np.linalg.norm(trajectory[1, [0, -1]] - trajectory[0, [0, -1]], axis=1)
+    assert ways[1] > ways[0] and sim.progress == pytest.approx(0.01 / ways[1], rel=1e-12)
 
 
 def test_the_ideal_cable_keeps_its_length_where_the_plan_compresses_it():

@@ -237,3 +237,22 @@ def test_an_independently_simulated_rod_takes_the_planned_shapes():
           f'first 4 steps, {1e3 * scope_distance.mean():.2f} mm (mean)')
     assert np.all(distance <= 10 * bounds + planned), (distance, bounds, planned)
     assert scope_distance.mean() > 1e-3
+
+
+def test_a_move_that_departs_from_its_linear_response_is_made_in_increments():
+    from scope_ros.physical.planner import _move
+    start, _ = tasks.task('QSW->HSW', 10)
+    rod = ClampedRod(10, shapes.length(start), 3)
+    here = rod.equilibrium(rod.refine(start), rod.poses_of(start))
+    step = np.array([0.0, 0.0, 0.05, 0.0, 0.0, -0.05])
+    solve, calls = rod.equilibrium, []
+    rod.equilibrium = lambda nodes, poses, **kwargs: calls.append(poses) or solve(nodes, poses,
+                                                                                  **kwargs)
+    # Told the rod does not move (a zero sensitivity), its answer departs from that prediction
+    # by more than BRANCH_JUMP: the move is made again in equal increments, each continued.
+    moved = _move(rod, here, np.zeros_like(rod.sensitivity(here)), step)
+    increments = len(calls) - 1
+    assert increments >= 2, calls
+    np.testing.assert_allclose(calls[1:], here.poses + np.outer(
+        np.arange(1, increments + 1) / increments, step), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(moved.poses, here.poses + step, rtol=0, atol=1e-15)

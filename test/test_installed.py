@@ -40,13 +40,24 @@ def prefix():
 def test_the_executables_are_where_ros2_run_looks(prefix, name):
     path = os.path.join(prefix, 'lib', 'scope_ros', name)
     assert os.path.isfile(path) and os.access(path, os.X_OK), path
+    # colcon leaves a script of an earlier build in place: the installed package must name it.
+    from importlib.metadata import distribution
+    scripts = {entry.name for entry in distribution('scope_ros').entry_points
+               if entry.group == 'console_scripts'}
+    assert name in scripts, f'{path} is left from an earlier build, not installed by this one'
 
 
 def test_the_package_share_holds_package_xml_the_config_and_the_launch_file():
     share = get_package_share_directory('scope_ros')
+    # colcon's record of what its last build installed (a file an earlier build left stays).
+    workspace = os.path.dirname(os.path.dirname(get_package_prefix('scope_ros')))
+    with open(os.path.join(workspace, 'build', 'scope_ros', 'install.log'),
+              encoding='utf-8') as stream:
+        installed = set(stream.read().split())
     for name in ('package.xml', 'config/planner.yaml', 'config/mock_gripper.yaml',
                  'launch/scope_ros.launch.py'):
         assert os.path.isfile(os.path.join(share, name)), name
+        assert os.path.join(share, name) in installed, f'{name} is not installed by this build'
 
 
 def test_the_launch_file_compiles_and_names_what_is_installed(prefix):
@@ -115,6 +126,7 @@ def test_send_target_refuses_a_missing_file_before_touching_ros(prefix, tmp_path
         [os.path.join(prefix, 'lib', 'scope_ros', 'send_target'), '--file',
          str(tmp_path / 'nowhere.csv')], capture_output=True, text=True, timeout=WAIT)
     assert sent.returncode == 1 and 'No such file' in sent.stderr
+    assert 'Traceback' not in sent.stderr and sent.stderr.startswith('send_target: ')
 
 
 @pytest.mark.parametrize('arguments, says', [
@@ -168,6 +180,12 @@ def test_ctrl_c_during_a_long_solve_exits_at_once_without_a_traceback(ros, prefi
         began = time.monotonic()
         for _ in range(presses):
             planner.send_signal(signal.SIGINT)
+        while presses == 2 and planner.poll() is None and time.monotonic() - began < WAIT:
+            # Ctrl-C again while it shuts down (after the first one was taken), till it exits.
+            try:
+                planner.wait(timeout=0.05)
+            except subprocess.TimeoutExpired:
+                planner.send_signal(signal.SIGINT)
         planner.wait(timeout=WAIT)
         took = time.monotonic() - began
     finally:

@@ -59,8 +59,9 @@ def test_a_large_plans_markers_are_a_bounded_picture():
 
 @pytest.mark.parametrize('frames', [
     [''] * 7, ['world'] * 7, ['', 'ab', 'world', '', 'x', 'cam', ''], ['w'], [],
-    ['abc'] * 3 + [''] * 2, ['\u00e9t\u00e9'] * 4,
-], ids=['empty', 'the path frame', 'mixed', 'one pose', 'no pose', 'two lengths', 'utf-8'])
+    ['abc'] * 3 + [''] * 2, ['\u00e9t\u00e9'] * 4, ['ab', 'cd', 'ab', 'ef'],
+], ids=['empty', 'the path frame', 'mixed', 'one pose', 'no pose', 'two lengths', 'utf-8',
+        'one length, other frames'])
 def test_a_path_read_from_its_bytes_is_the_path_rclpy_serialized(frames):
     rng = np.random.default_rng(len(frames))
     points = rng.normal(0.0, 10.0, (len(frames), 3))

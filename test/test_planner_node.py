@@ -184,6 +184,12 @@ def test_the_state_diagnostic_says_whether_the_planner_can_plan(ros, planner):
                                        .message == 'ready')
     values = status_values(client.statuses(interface.STATE_STATUS)[-1])
     assert values['plans'] == '1' and values['current_shape_points'] == '20'
+    # A refused target is a request, not a plan.
+    assert client.send(planner, None, target[:2]).level == DiagnosticStatus.ERROR
+    assert client.diagnostics.wait_for(lambda _: status_values(
+        client.statuses(interface.STATE_STATUS)[-1])['requests'] == '2')
+    values = status_values(client.statuses(interface.STATE_STATUS)[-1])
+    assert values['plans'] == '1'
 
 
 @pytest.mark.numeric
@@ -397,8 +403,15 @@ def test_a_target_near_the_last_one_is_planned_warm_and_equals_the_cold_plan(ros
     first = client.send(planner, start, target)
     assert first.level == DiagnosticStatus.OK
     assert status_values(first)['warm_start'] == 'False'
+    first_plan = planner.plan
+    # What the node hands SCOPE's planner: the warm start must reach the solve itself.
+    handed = []
+    scope_plan = planner.solver.planner.plan
+    planner.solver.planner.plan = lambda *args, **kwargs: (
+        handed.append(kwargs.get('warm_start')) or scope_plan(*args, **kwargs))
     near = target + [0.002, 0.0]
     second = client.send(planner, None, near)
+    assert handed[0] is first_plan
     values = status_values(second)
     assert second.level == DiagnosticStatus.OK and values['warm_start'] == 'True'
     assert values['solve_path'] == 'active_set'

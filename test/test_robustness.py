@@ -52,6 +52,11 @@ def streaming_planner(ros):
 
 def test_a_new_target_preempts_the_streaming_plan(ros):
     planner, client, left = streaming_planner(ros)
+    arrivals = []                           # (received, due) of every left waypoint, in ns
+    client.node.create_subscription(
+        PoseStamped, interface.waypoint_topic('left_gripper'),
+        lambda m: arrivals.append((time.time_ns(), messages.time_nanoseconds(m.header.stamp))),
+        RELIABLE)
     start, first_target = tasks.task('QSW->HSW')
     assert client.send(planner, start, first_target).level == DiagnosticStatus.OK
     assert client.trajectories.wait_for()
@@ -76,6 +81,9 @@ def test_a_new_target_preempts_the_streaming_plan(ros):
     received = np.array([[m.pose.position.x, m.pose.position.y]
                          for m in left.messages[first_new:]])
     np.testing.assert_allclose(received, second_plan[:, 0], atol=1e-12)
+    # One stream at a time, each waypoint in its slot: none goes out before it is due.
+    early = [(due - at) * 1e-9 for at, due in arrivals if at < due]
+    assert not early, f'waypoints sent before their slot (s early): {early}'
 
 
 def test_a_solver_time_limit_hit_is_a_failure_and_nothing_is_published(ros):
@@ -246,17 +254,41 @@ def test_a_slow_request_during_a_replanning_stream_is_planned_not_superseded(ros
     solver = GatedSolver(hold=lambda job: not job.is_replan and job.request_id == 2)
     planner = make_planner(ros, solver, step_duration=0.1, replan_rate=50.0)
     client = Client(ros)
+    left = Collector()
+    client.node.create_subscription(PoseStamped, interface.waypoint_topic('left_gripper'), left,
+                                    RELIABLE)
     start, target = tasks.task('QSW->HSW')
     assert client.send(planner, start, target).level == DiagnosticStatus.OK
     assert wait_until(lambda: planner.replans >= 1)          # replans are running
     count = client.publish_target(tasks.benchmark_shape('S', 20, 'target'))
     assert solver.held.wait_for()                            # request 2 is being solved
     assert planner.streaming                                 # while plan 1 streams
+    # Held over a few of plan 1's steps: replan slots open meanwhile, and must not be used.
+    seen = len(left.messages)
+    assert left.wait_for(lambda msgs: len(msgs) >= seen + 3)
     solver.release()
     assert client.diagnostics.wait_for(lambda _: len(client.statuses()) > count)
     status = client.statuses()[count]
     assert status.level == DiagnosticStatus.OK, status.message
     assert status_values(status)['request'] == '2' and planner.plans == 2
+
+
+def test_a_replan_overtaken_by_a_request_is_dropped_and_the_request_planned(ros):
+    solver = GatedSolver(hold=lambda job: job.is_replan)
+    planner = make_planner(ros, solver, step_duration=0.1, replan_rate=50.0)
+    client = Client(ros)
+    start, target = tasks.task('QSW->HSW')
+    assert client.send(planner, start, target).level == DiagnosticStatus.OK
+    assert solver.held.wait_for()                            # a replan of plan 1 is solved
+    count = client.publish_target(tasks.benchmark_shape('S', 20, 'target'))
+    # The state status comes from a callback after the target's: request 2 is queued.
+    assert client.diagnostics.wait_for(lambda _: any(
+        status_values(s)['requests'] == '2' for s in client.statuses(interface.STATE_STATUS)))
+    solver.release()
+    assert client.diagnostics.wait_for(lambda _: len(client.statuses()) > count)
+    status = client.statuses()[count]
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert status_values(status)['request'] == '2' and planner.replans == 0
 
 
 def test_a_burst_of_500_targets_in_a_second_gets_500_statuses(ros):
@@ -280,6 +312,8 @@ def test_a_burst_of_500_targets_in_a_second_gets_500_statuses(ros):
           f'{sum(s.level == DiagnosticStatus.WARN for s in client.statuses()[before + 1:])} '
           'of them superseded')
     assert sent_in < 1.0
+    # Both ends of the statuses keep a burst: the planner's writer too (not only this reader).
+    assert planner.outputs.diagnostics.qos_profile == interface.REQUESTS
     assert sorted(ids) == list(range(2, 502)) and set(ids.values()) == {1}
 
 

@@ -122,6 +122,16 @@ def test_a_replan_overtaken_by_a_request_is_dropped_without_a_report(worker, gat
         (2, False, False)]
 
 
+def test_a_request_replaces_a_waiting_replan_without_a_report(worker, gate):
+    gate.release.set()
+    with worker._lock:                  # the solver thread cannot take the replan meanwhile
+        assert worker.offer_replan(job(1, Replan(generation=1, step0_due_ns=0, queued_at=0.0)))
+        assert worker.submit(job(2)) is None
+    assert worker.done.wait(WAIT)
+    assert [(o.job.request_id, o.job.is_replan, o.superseded) for o in worker.take()] == [
+        (2, False, False)]
+
+
 def test_a_solver_exception_becomes_a_solver_error_result():
     done = threading.Event()
 
@@ -179,3 +189,6 @@ def test_a_replan_solved_after_its_last_slot_is_not_used():
         s.take()                                        # the stream went on meanwhile
     late = plan(*tasks.task('QSW->HSW', 8), 3)          # covers only slots 1..3 from step0
     assert not s.replace(late, Replan(1, step0_due, 0.0))
+    # The next slot is 5, the replan's step 4: a plan of 4 steps ends just before it.
+    assert not s.replace(plan(*tasks.task('QSW->HSW', 8), 4), Replan(1, step0_due, 0.0))
+    assert s.replace(plan(*tasks.task('QSW->HSW', 8), 5), Replan(1, step0_due, 0.0))

@@ -121,15 +121,27 @@ def resample_baseline(curve, num_points, segment_length, tolerance=RESAMPLE_TOLE
     curve = np.asarray(curve, dtype=float)
     index = 0
     nodes = [curve[0]]
+    # The first hit is searched for in windows of samples ahead, twice as wide as the last
+    # segment took: the same first hit as a search of the whole rest of the curve, at a
+    # fraction of its cost (a million samples, N times).
+    window = 1024
     while len(nodes) < num_points:
-        rest = curve[index + 1:]
-        distance = np.linalg.norm(rest - curve[index], axis=1)
-        hits = np.flatnonzero(np.abs(distance - segment_length) <= tolerance)
+        offset = index + 1
+        while True:
+            rest = curve[offset:offset + window]
+            distance = np.linalg.norm(rest - curve[index], axis=1)
+            hits = np.flatnonzero(np.abs(distance - segment_length) <= tolerance)
+            if hits.size or offset + window >= len(curve):
+                break
+            offset += window
+            window *= 2
         if hits.size == 0:
             raise ValueError(
                 f'the curve ends after {len(nodes)} of {num_points} nodes '
                 f'(segment length {segment_length:.5f} m)')
-        index += 1 + int(hits[0])
+        found = offset + int(hits[0])
+        window = max(1024, 2 * (found - index))
+        index = found
         nodes.append(curve[index])
     return np.array(nodes)
 

@@ -28,8 +28,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-cvxpy-pip</exec_depend>
-  <!-- clarabel and threadpoolctl have no rosdep keys checked here: pip installs them from
-       requirements.txt (cvxpy also depends on clarabel). -->
+  <!-- clarabel, threadpoolctl, numba and mujoco have no rosdep keys checked here: pip installs
+       them from requirements.txt (cvxpy also depends on clarabel). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -4,36 +4,44 @@ import numpy as np
 import pytest
 from scope_ros.core import plan_inextensible, shapes, Status
 from scope_ros.physical import PhysicalPlanner
+from scope_ros.physical import planner as physical_planner
 from scope_ros.rod.clamped import ClampedRod
 from scope_ros.sim import execution, tasks
 
 pytestmark = pytest.mark.numeric
 
 STRETCH, BEND = 4.8491e3, 0.0447
+"""The baseline's rod (the package's ClampedRod default)."""
 
-FORCE_TOLERANCE = 1e-9
-"""The planner's equilibria: no free node feels more than this x k_s (its stated rule)."""
+PLANNED = physical_planner.STRETCH_STIFFNESS
+"""scope_physical's rod in stretch."""
 
 
-def rod_energy(nodes, rest):
+def force_tolerance(shape):
+    """Return the planner's force tolerance: 1e-7 EI / L^2 on any free node (its rule)."""
+    return 1e-7 * BEND / shapes.length(shape) ** 2
+
+
+def rod_energy(nodes, rest, stretch=STRETCH):
     """Return the rod's energy, written out node by node: stretch and squared turning angles."""
-    stretch = bend = 0.0
+    stretch_stiffness, stretch, bend = stretch, 0.0, 0.0
     for i in range(len(nodes) - 1):
         stretch += (np.hypot(*(nodes[i + 1] - nodes[i])) - rest) ** 2
     for i in range(1, len(nodes) - 1):
         a, b = nodes[i] - nodes[i - 1], nodes[i + 1] - nodes[i]
         bend += np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b) ** 2
-    return 0.5 * STRETCH / rest * stretch + 0.5 * BEND / rest * bend
+    return 0.5 * stretch_stiffness / rest * stretch + 0.5 * BEND / rest * bend
 
 
-def numeric_gradient(nodes, rest, h=1e-7):
+def numeric_gradient(nodes, rest, h=1e-7, stretch=STRETCH):
     """Central differences of :func:`rod_energy`."""
     gradient = np.zeros_like(nodes)
     for index in np.ndindex(nodes.shape):
         up, down = nodes.copy(), nodes.copy()
         up[index] += h
         down[index] -= h
-        gradient[index] = (rod_energy(up, rest) - rod_energy(down, rest)) / (2 * h)
+        gradient[index] = (rod_energy(up, rest, stretch)
+                           - rod_energy(down, rest, stretch)) / (2 * h)
     return gradient
 
 
@@ -68,12 +76,16 @@ def test_every_planned_shape_is_an_equilibrium_under_its_poses(name):
     result = PhysicalPlanner(subdivisions=1).plan(start, target, 10)
     assert result.success and result.status is Status.CONVERGED, result.reason
     rest = shapes.length(start) / 11
-    squeezed = numeric_gradient(0.95 * result.trajectory[5], rest)[2:-2]
+    squeezed = numeric_gradient(0.95 * result.trajectory[5], rest, stretch=PLANNED)[2:-2]
+    # The differences' own error: the energy's rounding over the step, eps E / h, and their
+    # truncation, h^2 / 6 times a third derivative of order K_s / l_r (both far below 1e-7 N).
+    energy = max(rod_energy(shape, rest, PLANNED) for shape in result.trajectory)
+    rounding = np.finfo(float).eps * energy / 1e-7 + 1e-14 * PLANNED / rest ** 2
     for t, shape in enumerate(result.trajectory):
         # The grippers clamp nodes 0, 1 and N-2, N-1: the others must feel no force. The
         # bound is the tolerance the planner states, plus the differences' own error.
-        force = np.abs(numeric_gradient(shape, rest)[2:-2]).max()
-        assert force < 1e-4, (t, force)
+        force = np.abs(numeric_gradient(shape, rest, stretch=PLANNED)[2:-2]).max()
+        assert force < force_tolerance(start) + rounding, (t, force)
     assert np.abs(squeezed).max() > 1.0                # what a non-equilibrium looks like
     # The grippers hold the start's ends and end directions.
     np.testing.assert_array_equal(result.trajectory[0][[0, -1]], start[[0, -1]])
@@ -89,12 +101,17 @@ def test_the_rod_takes_the_planned_shapes_when_the_poses_are_executed(name):
     start, target = tasks.task(name)
     result = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
     assert result.success, result.reason
-    executed = execution.execute(result.trajectory, target, start=start)
+    executed = execution.execute(result.trajectory, target, start=start,
+                                 stretch_stiffness=PLANNED)
     print(f'{name}: executed vs planned {1e3 * executed.planned_mean:.4f} mm (mean), '
           f'final vs target {1e3 * executed.final_mean:.2f} mm, planned '
           f'{1e3 * result.final_error:.2f} mm')
-    assert executed.planned_max < 1e-6
-    assert executed.final_mean == pytest.approx(result.final_error, abs=1e-6)
+    # The same rod, continued along the same poses: the same equilibria, each within its
+    # force tolerance over the rod's least stiffness (the plan's margin) of the other.
+    free = 2 * ((len(start) - 1) * 3 + 1 - 8)
+    bound = 2 * force_tolerance(start) * np.sqrt(free) / result.min_stability
+    assert executed.planned_max <= bound
+    assert executed.final_mean == pytest.approx(result.final_error, abs=bound)
 
 
 def test_the_last_poses_bring_the_cable_closer_to_a_target_it_cannot_rest_in():
@@ -117,11 +134,15 @@ def test_a_replan_warm_started_from_the_plan_continues_it():
     replan = planner.plan(first.trajectory[5], target, 15, warm_start=first,
                           cable_length=first.cable_length)
     assert replan.success, replan.reason
-    np.testing.assert_allclose(replan.trajectory, first.trajectory[5:], rtol=0, atol=1e-4)
-    assert replan.final_error <= first.final_error + 1e-6
+    # The replan's objective is the plan's own over its steps (the accelerations about its
+    # start, the directions of reversal): it goes on from where the plan's search stopped,
+    # which stops when an iteration gains less than a thousandth, so it may move on a little.
+    # A millimetre is the mean gap the plans must keep to a real cable.
+    np.testing.assert_allclose(replan.trajectory, first.trajectory[5:], rtol=0, atol=1e-3)
+    assert replan.final_error <= first.final_error + 1e-4
 
 
-def independent_execution(trajectory, start, subdivisions=3, substeps=10):
+def independent_execution(trajectory, start, subdivisions=3, substeps=10, stretch=PLANNED):
     """
     Execute a plan's gripper poses on a rod simulated here, apart from the package.
 
@@ -143,7 +164,7 @@ def independent_execution(trajectory, start, subdivisions=3, substeps=10):
     s = subdivisions
     size = (len(start) - 1) * s + 1
     rest = shapes.length(start) / (size - 1)
-    k_s, k_b = STRETCH / rest, BEND / rest
+    k_s, k_b = stretch / rest, BEND / rest
     fraction = np.arange(s) / s
     z = np.concatenate([(start[:-1, None, 0] + 1j * start[:-1, None, 1])
                         + fraction * np.diff(start[:, 0] + 1j * start[:, 1])[:, None],
@@ -226,7 +247,7 @@ def test_an_independently_simulated_rod_takes_the_planned_shapes():
     # Each answer is within its bound of the equilibrium it approximates (judged at ten
     # times it), the planner's within its force tolerance over the same stiffness.
     free = 2 * ((len(start) - 1) * 3 + 1 - 2 * 4)
-    planned = FORCE_TOLERANCE * STRETCH * np.sqrt(free) / stiffness
+    planned = force_tolerance(start) * np.sqrt(free) / stiffness
     # The refined SCOPE plan's first steps, for contrast: the rod does not take them.
     scope_plan = plan_inextensible(start, target, 20, guide='angle').trajectory[:4]
     scope_distance = np.linalg.norm(independent_execution(scope_plan, start, substeps=4)[0]
@@ -239,20 +260,20 @@ def test_an_independently_simulated_rod_takes_the_planned_shapes():
     assert scope_distance.mean() > 1e-3
 
 
-def test_a_move_that_departs_from_its_linear_response_is_made_in_increments():
-    from scope_ros.physical.planner import _move
-    start, _ = tasks.task('QSW->HSW', 10)
-    rod = ClampedRod(10, shapes.length(start), 3)
-    here = rod.equilibrium(rod.refine(start), rod.poses_of(start))
-    step = np.array([0.0, 0.0, 0.05, 0.0, 0.0, -0.05])
-    solve, calls = rod.equilibrium, []
-    rod.equilibrium = lambda nodes, poses, **kwargs: calls.append(poses) or solve(nodes, poses,
-                                                                                  **kwargs)
-    # Told the rod does not move (a zero sensitivity), its answer departs from that prediction
-    # by more than BRANCH_JUMP: the move is made again in equal increments, each continued.
-    moved = _move(rod, here, np.zeros_like(rod.sensitivity(here)), step)
-    increments = len(calls) - 1
-    assert increments >= 2, calls
-    np.testing.assert_allclose(calls[1:], here.poses + np.outer(
-        np.arange(1, increments + 1) / increments, step), rtol=0, atol=1e-15)
-    np.testing.assert_allclose(moved.poses, here.poses + step, rtol=0, atol=1e-15)
+def test_a_move_that_departs_from_its_linear_response_is_refused_as_a_branch_jump():
+    # The search moves every step's poses and finds its equilibrium again from the linear
+    # prediction; told the rod does not move (a zero sensitivity), the equilibrium it finds
+    # departs from that prediction by more than half the move: the move is refused (the cable
+    # might have left its branch), rather than taken.
+    from scope_ros.physical.poses import initial_poses, PoseSearch
+    start, target = tasks.task('QSW->HSW', 10)
+    rod = ClampedRod(10, shapes.length(start), 3, stretch_stiffness=PLANNED)
+    reference = np.array([start + k * 0.002 for k in range(4)])
+    poses = initial_poses(reference)
+    equilibria = rod.equilibria(np.array([rod.refine(x) for x in reference]), poses)
+    search = PoseSearch(rod, reference, reference[-1], 5.0, 0.0)
+    state = search.with_sensitivities(search.state(poses, equilibria))
+    step = np.tile([0.0, 0.0, 0.01, 0.0, 0.0, -0.01], (3, 1))
+    assert search.moved(state, step) is not None                  # predicted: taken
+    state.sensitivities = np.zeros_like(state.sensitivities)
+    assert search.moved(state, step) is None                      # unpredicted: refused

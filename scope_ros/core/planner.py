@@ -5,13 +5,14 @@ A planner keeps one built problem per size and weights between calls; the two fu
 one planner.
 """
 
+import dataclasses
 import threading
 import time
 
 import numpy as np
 
 from scope_ros.core import guides, shapes
-from scope_ros.core.inextensible import InextensibleProblem, SEGMENT_TOLERANCE
+from scope_ros.core.inextensible import InextensibleProblem, MAX_ITERATIONS, SEGMENT_TOLERANCE
 from scope_ros.core.problem import ScopeProblem
 from scope_ros.core.result import failure, PlanResult, Status
 
@@ -87,8 +88,14 @@ class Planner:
     def plan_inextensible(self, start, target, num_steps, guide='linear', w_smooth=1.0,
                           w_guide=0.1, segment_length=None, cable_length=None,
                           warm_start=None, time_limit=None, tolerance=SEGMENT_TOLERANCE,
-                          **solver_options):
-        """Plan with SCOPE, then refine until every segment is L / (N - 1); see :func:`plan`."""
+                          max_iterations=MAX_ITERATIONS, keep_last=False, **solver_options):
+        """
+        Plan with SCOPE, then refine until every segment is L / (N - 1); see :func:`plan`.
+
+        ``max_iterations`` bounds the refinement; with ``keep_last`` a refinement that stops
+        short of ``tolerance`` (its cap or its time limit) still returns its last iterate, its
+        status NOT_CONVERGED or TIME_LIMIT: a plan that guides another need not be exact.
+        """
         began = time.perf_counter()
         start = np.asarray(start, dtype=float)
         target = np.asarray(target, dtype=float)
@@ -106,25 +113,29 @@ class Planner:
             rest = first.cable_length / (N - 1)
             deadline = None if time_limit is None else began + float(time_limit)
 
-            def failed(status, reason):
-                return failure(status, reason, first.cable_length, first.segment_length,
-                               time.perf_counter() - began, f'{first.solve_path}+inextensible')
+            def failed(status, reason, trajectory=None):
+                return dataclasses.replace(
+                    failure(status, reason, first.cable_length, first.segment_length,
+                            time.perf_counter() - began, f'{first.solve_path}+inextensible'),
+                    trajectory=trajectory)
             try:
                 refined = refinement.refine(first.trajectory, guide, rest, tolerance,
-                                            deadline=deadline)
+                                            max_iterations, deadline=deadline)
             except (np.linalg.LinAlgError, ValueError, RuntimeError) as error:
                 return failed(Status.SOLVER_ERROR, f'the inextensible refinement failed: {error}')
         worst = float(np.abs(shapes.segment_lengths(refined.trajectory[1:-1]) - rest).max())
         if deadline is not None and not refined.converged and time.perf_counter() > deadline:
             return failed(Status.TIME_LIMIT, 'a solver limit, time_limit, was hit in the '
-                          f'inextensible refinement after {refined.iterations} iterations')
+                          f'inextensible refinement after {refined.iterations} iterations',
+                          refined.trajectory if keep_last else None)
         if refined.converged:
             status, reason = Status.CONVERGED, (
                 f'every segment within {tolerance:.0e} m of its rest length')
         else:
             status, reason = Status.NOT_CONVERGED, (
                 f'a segment is {worst:.2e} m from l_s after {refined.iterations} iterations')
-        return PlanResult(trajectory=refined.trajectory if refined.converged else None,
+        return PlanResult(trajectory=(refined.trajectory if refined.converged or keep_last
+                                      else None),
                           status=status, reason=reason, solve_time=time.perf_counter() - began,
                           cable_length=first.cable_length,
                           segment_length=first.segment_length,

@@ -17,30 +17,55 @@ N-node cable is one segment length along the left gripper's yaw, as the mock and
 waypoints have it (docs/method.md, section 8).
 
 Each node couples to its two neighbours on each side, so the Hessian over the free nodes is
-banded (five super-diagonals): an equilibrium is a few Newton steps of O(M) each, and its
+banded (five sub-diagonals): an equilibrium is a few Newton steps of O(M) each, and its
 sensitivity to the six pose coordinates is six more banded solves (implicit function theorem).
-numpy and scipy only.
+The arithmetic is compiled (:mod:`scope_ros.rod.kernel`); this module holds the rod's
+parameters and shapes and gives the kernel's answers their types.
 """
 
 import dataclasses
 
 import numpy as np
-from scipy.linalg import lapack
 
+from scope_ros.rod import kernel
 from scope_ros.rod.energy import BEND_STIFFNESS, STRETCH_STIFFNESS
 
-BAND = 5
-"""Super-diagonals of the Hessian in coordinates: nodes couple to two neighbours each side."""
+BAND = kernel.BAND
+"""Sub-diagonals of the Hessian in coordinates: nodes couple to two neighbours each side."""
 
-FORCE_TOLERANCE = 1e-9
-"""An equilibrium's largest force on a free node, as a fraction of k_s (N / N): 4.8e-6 N."""
+FORCE_TOLERANCE = 1e-7
+"""An equilibrium's largest force on a free node, as a fraction of EI / L^2 (the force of the
+cable's bending as a whole): 9e-9 N for the baseline's cable. A node is off by that over the
+stiffness of the softest motion, down to EI / L^3 (0.13 N/m) for a cable about to buckle, so
+within 0.1 micrometres; the forces' rounding is a thousand times smaller."""
+
+ROUNDING = 1e-15
+"""The forces' rounding, per unit of k_s (M - 1) = k_s L / l_r, the stiffness of a link times
+the cable's length: the tolerance is never below it (it is 1e-9 N at k_s = 2e4 N)."""
 
 MAX_NEWTON = 60
 """Newton steps at the most for one equilibrium."""
 
+FOLLOW_INCREMENT = 3e-3
+"""The largest move of a clamped node, as a fraction of the cable's length, between two
+equilibria the cable is followed through: fine enough that the branch it comes to does not
+change with a finer one (I->S of the benchmark takes the same branch at a hundredth of a step
+as at this)."""
+
+STABILITY_ITERATIONS = 6
+"""Inverse iterations of a stability margin's estimate (from a neighbouring step's vector)."""
+
 
 class EquilibriumError(RuntimeError):
-    """No equilibrium was found (the Newton iteration did not converge)."""
+    """
+    No equilibrium was found (the Newton iteration did not converge).
+
+    ``index`` names the rod of a batch that failed (None for a single rod).
+    """
+
+    def __init__(self, message, index=None):
+        super().__init__(message)
+        self.index = index
 
 
 @dataclasses.dataclass
@@ -60,10 +85,10 @@ class Equilibrium:
         Newton steps taken.
     energy : float
         The rod's energy there (J).
-    hessian : tuple
-        The Hessian's node-block components there (for the sensitivity).
-    factor : numpy.ndarray
-        The banded Cholesky factor of the free nodes' Hessian there.
+    blocks : numpy.ndarray, shape (M, 3, 2, 2)
+        The node Hessian there (see :mod:`scope_ros.rod.kernel`).
+    factor : numpy.ndarray, shape (BAND + 1, 2 F)
+        The lower band Cholesky factor of the free nodes' Hessian there.
 
     """
 
@@ -72,8 +97,26 @@ class Equilibrium:
     force: float
     iterations: int
     energy: float
-    hessian: tuple = dataclasses.field(default=None, repr=False)
+    blocks: np.ndarray = dataclasses.field(default=None, repr=False)
     factor: np.ndarray = dataclasses.field(default=None, repr=False)
+
+
+_FAILURES = {
+    kernel.NOT_CONVERGED: 'no equilibrium after {iterations} Newton steps: a free node still '
+                          'feels {force:.2e} N',
+    kernel.NO_DESCENT: 'the line search found no step that lowers the energy (a free node '
+                       'feels {force:.2e} N)',
+    kernel.NOT_FINITE: "the rod's energy is not finite: a segment has collapsed to a point",
+}
+"""The kernel's failures in words."""
+
+_FOLLOW_FAILURES = {
+    kernel.NOT_CONVERGED: 'the cable finds no equilibrium nearby to go on to (it would snap)',
+    kernel.NO_DESCENT: 'the cable finds no equilibrium nearby to go on to (it would snap)',
+    kernel.NOT_FINITE: 'a segment of the cable collapses to a point',
+    kernel.SNAPPED: 'the cable snaps: the equilibrium it was on ends in a fold',
+}
+"""Why a followed cable stops, in words."""
 
 
 class ClampedRod:
@@ -112,7 +155,8 @@ class ClampedRod:
         self.k_s = self.stretch_stiffness / self.rest
         self.k_b = self.bend_stiffness / self.rest
         self.free = slice(s + 1, self.size - s - 1)
-        self.tolerance = FORCE_TOLERANCE * self.stretch_stiffness
+        self.tolerance = max(FORCE_TOLERANCE * self.bend_stiffness / self.cable_length ** 2,
+                             ROUNDING * self.stretch_stiffness * (self.size - 1))
 
     # --- shapes -----------------------------------------------------------------------------
 
@@ -137,75 +181,30 @@ class ClampedRod:
                          shape[-1, 0], shape[-1, 1], np.arctan2(last[1], last[0])])
 
     def clamp(self, nodes, poses):
-        """Return a copy of the nodes (M, 2) with both clamped end segments set by ``poses``."""
+        """Return a copy of the nodes (..., M, 2), both clamped end segments set by ``poses``."""
         nodes = np.array(nodes, dtype=float)
+        poses = np.asarray(poses, dtype=float)
         s, l_r = self.subdivisions, self.rest
-        steps = l_r * np.arange(s + 1)[:, None]
-        left = np.array([np.cos(poses[2]), np.sin(poses[2])])
-        right = np.array([np.cos(poses[5]), np.sin(poses[5])])
-        nodes[:s + 1] = poses[0:2] + steps * left
-        nodes[self.size - 1 - s:] = poses[3:5] - steps[::-1] * right
+        steps = l_r * np.arange(s + 1)[:, None]                          # (s+1, 1)
+        left = np.stack([np.cos(poses[..., 2]), np.sin(poses[..., 2])], axis=-1)[..., None, :]
+        right = np.stack([np.cos(poses[..., 5]), np.sin(poses[..., 5])], axis=-1)[..., None, :]
+        nodes[..., :s + 1, :] = poses[..., None, 0:2] + steps * left
+        nodes[..., self.size - 1 - s:, :] = poses[..., None, 3:5] - steps[::-1] * right
         return nodes
 
     # --- energy ---------------------------------------------------------------------------------
 
     def energy(self, nodes):
         """Return the stored elastic energy in J, for the rod's nodes (M, 2)."""
-        e = nodes[1:] - nodes[:-1]
-        ex, ey = e[:, 0], e[:, 1]
-        excess = np.sqrt(ex * ex + ey * ey) - self.rest
-        theta = np.arctan2(ex[:-1] * ey[1:] - ey[:-1] * ex[1:],
-                           ex[:-1] * ex[1:] + ey[:-1] * ey[1:])
-        return 0.5 * (self.k_s * float(excess @ excess) + self.k_b * float(theta @ theta))
-
-    def _terms(self, nodes, hessian=True):
-        """Return the energy, the gradient on the nodes (M, 2) and the Hessian's components."""
-        e = nodes[1:] - nodes[:-1]                                      # (M-1, 2)
-        ex, ey = e[:, 0], e[:, 1]
-        square = ex * ex + ey * ey
-        norm = np.sqrt(square)
-        excess = norm - self.rest
-        theta = np.arctan2(ex[:-1] * ey[1:] - ey[:-1] * ex[1:],
-                           ex[:-1] * ex[1:] + ey[:-1] * ey[1:])
-        energy = 0.5 * (self.k_s * float(excess @ excess) + self.k_b * float(theta @ theta))
-        # d theta / d a = -a_perp / |a|^2 and d theta / d b = b_perp / |b|^2, a_perp = (-a_y, a_x).
-        perp = np.stack([-ey, ex], axis=1) / square[:, None]
-        g_a, g_b = -perp[:-1], perp[1:]
-        kb_theta = self.k_b * theta
-        d_seg = (self.k_s * excess / norm)[:, None] * e
-        d_seg[:-1] += kb_theta[:, None] * g_a
-        d_seg[1:] += kb_theta[:, None] * g_b
-        gradient = np.empty_like(nodes)
-        gradient[0] = -d_seg[0]
-        gradient[1:-1] = d_seg[:-1] - d_seg[1:]
-        gradient[-1] = d_seg[-1]
-        if not hessian:
-            return energy, gradient, None
-        # The Hessian over the segments is block tridiagonal: stretch on the diagonal, bending
-        # on it and coupling each pair of neighbouring segments (docs/method.md, section 8).
-        # It is kept as components (xx, xy, yy, ...) of length M - 1: small numpy arrays are
-        # cheapest touched a few times each.
-        k_s, k_b = self.k_s, self.k_b
-        ratio = self.rest / norm
-        ux, uy = ex / norm, ey / norm
-        px, py = perp[:, 0], perp[:, 1]                                 # grad of e's angle
-        count = np.full(len(e), 2.0)
-        count[[0, -1]] = 1.0                         # end segments bend at one node only
-        padded = np.concatenate([[0.0], kb_theta, [0.0]])
-        turn = padded[:-1] - padded[1:]              # theta at the segment's start node minus end
-        fourth = square * square
-        hxx, hxy = 2.0 * ex * ey / fourth, (ey * ey - ex * ex) / fourth
-        stretch = k_s * (1.0 - ratio)
-        dxx = stretch + k_s * ratio * ux * ux + k_b * count * px * px + turn * hxx
-        dxy = k_s * ratio * ux * uy + k_b * count * px * py + turn * hxy
-        dyy = stretch + k_s * ratio * uy * uy + k_b * count * py * py - turn * hxx
-        u = (-k_b * px[:-1] * px[1:], -k_b * px[:-1] * py[1:],
-             -k_b * py[:-1] * px[1:], -k_b * py[:-1] * py[1:])   # (xx, xy, yx, yy), j with j+1
-        return energy, gradient, _node_hessian((dxx, dxy, dyy), u)
+        return kernel.energy(np.ascontiguousarray(nodes, dtype=float), self.rest, self.k_s,
+                             self.k_b)
 
     def gradient(self, nodes):
         """Return the energy's gradient on every node (M, 2), in N."""
-        return self._terms(nodes, hessian=False)[1]
+        gradient = np.empty((self.size, 2))
+        kernel.terms(np.ascontiguousarray(nodes, dtype=float), self.rest, self.k_s, self.k_b,
+                     gradient, np.empty((self.size, 3, 2, 2)))
+        return gradient
 
     # --- equilibria -----------------------------------------------------------------------------
 
@@ -236,72 +235,80 @@ class ClampedRod:
             When no equilibrium is reached in ``max_iterations`` steps.
 
         """
-        poses = np.asarray(poses, dtype=float)
-        x = self.clamp(nodes, poses)
-        free = self.free
-        energy, gradient, hessian = self._terms(x)
-        for iteration in range(max_iterations + 1):
-            g = gradient[free].ravel()
-            force = float(np.abs(g).max())
-            factor, shift = self._factorise(hessian)
-            if force <= self.tolerance and shift == 0.0:
-                # The factor at the equilibrium serves its sensitivity too.
-                return Equilibrium(x, poses, force, iteration, energy, hessian, factor)
-            if iteration == max_iterations:
-                break
-            step = _solve(factor, -g)
-            slope = float(g @ step)
-            alpha = 1.0
-            while True:
-                trial = x.copy()
-                trial[free] += alpha * step.reshape(-1, 2)
-                trial_energy = self.energy(trial)
-                # Near the minimum the energy's rounding hides the decrease: a full Newton
-                # step that keeps it within rounding is taken.
-                if (trial_energy <= energy + 1e-4 * alpha * slope
-                        or (alpha == 1.0 and trial_energy <= energy * (1.0 + 1e-12))):
-                    break
-                alpha *= 0.5
-                if alpha < 1e-10:
-                    raise EquilibriumError('the line search found no step that lowers the '
-                                           f'energy (a free node feels {force:.2e} N)')
-            x = trial
-            energy, gradient, hessian = self._terms(trial)
-        raise EquilibriumError(
-            f'no equilibrium after {max_iterations} Newton steps: a free node still feels '
-            f'{force:.2e} N')
+        return self.equilibria(np.asarray(nodes, dtype=float)[None],
+                               np.asarray(poses, dtype=float)[None], max_iterations)[0]
 
-    def _factorise(self, hessian):
-        """Return the banded Cholesky factor of the free nodes' Hessian (shifted if needed)."""
-        band = self._band(hessian)
-        shift = 0.0
-        diagonal = band[BAND].copy()
-        while True:
-            band[BAND] = diagonal + shift
-            factor, info = lapack.dpbtrf(band, lower=0)
-            if info == 0:
-                return factor, shift
-            if info < 0 or not np.all(np.isfinite(band)):
-                raise EquilibriumError("the rod's Hessian is not finite: a segment has "
-                                       'collapsed to a point')
-            # Off equilibrium (a compressed or buckling rod) the Hessian can be indefinite: a
-            # Levenberg shift turns the step towards steepest descent.
-            shift = max(4.0 * shift, 1e-8 * float(np.abs(diagonal).max()), 1e-12)
+    def equilibria(self, nodes, poses, max_iterations=MAX_NEWTON):
+        """
+        Return the equilibria of B rods, each nearest its ``nodes``: a list of B.
 
-    def _band(self, hessian):
-        """Return the free nodes' Hessian in LAPACK's upper band storage (BAND + 1, 2 F)."""
-        same, next_, after = hessian
-        f0, f1 = self.free.start, self.free.stop
-        band = np.zeros((BAND + 1, 2 * (f1 - f0)))
-        # Scalar row 2p + a, column 2q + b sits at band[BAND + (2p + a) - (2q + b), 2q + b].
-        band[BAND, 0::2], band[BAND - 1, 1::2], band[BAND, 1::2] = (v[f0:f1] for v in same)
-        xx, xy, yx, yy = (v[f0:f1 - 1] for v in next_)
-        band[BAND - 2, 2::2], band[BAND - 3, 3::2] = xx, xy
-        band[BAND - 1, 2::2], band[BAND - 2, 3::2] = yx, yy
-        xx, xy, yx, yy = (v[f0:f1 - 2] for v in after)
-        band[BAND - 4, 4::2], band[BAND - 5, 5::2] = xx, xy
-        band[BAND - 3, 4::2], band[BAND - 4, 5::2] = yx, yy
-        return band
+        Parameters
+        ----------
+        nodes : array_like, shape (B, M, 2)
+            Where each starts.
+        poses : array_like, shape (B, 6)
+            Each one's clamps.
+        max_iterations : int
+            Newton steps at the most.
+
+        Raises
+        ------
+        EquilibriumError
+            When one of them reaches no equilibrium; its index is ``error.index``.
+
+        """
+        x = np.array(nodes, dtype=float)
+        poses = np.ascontiguousarray(poses, dtype=float)
+        count = len(x)
+        blocks = np.empty((count, self.size, 3, 2, 2))
+        factors = np.empty((count, BAND + 1, 2 * (self.free.stop - self.free.start)))
+        codes = np.empty(count, dtype=np.int64)
+        iterations = np.empty(count, dtype=np.int64)
+        forces, energies = np.empty(count), np.empty(count)
+        kernel.equilibria(x, poses, self.subdivisions, self.rest, self.k_s, self.k_b,
+                          self.tolerance, max_iterations, blocks, factors, codes, iterations,
+                          forces, energies)
+        failed = np.flatnonzero(codes != kernel.CONVERGED)
+        if failed.size:
+            b = int(failed[0])
+            raise EquilibriumError(_FAILURES[int(codes[b])].format(
+                iterations=int(iterations[b]), force=float(forces[b])), b)
+        return [Equilibrium(x[b], poses[b], float(forces[b]), int(iterations[b]),
+                            float(energies[b]), blocks[b], factors[b]) for b in range(count)]
+
+    def follow(self, nodes, poses, increment=None, max_iterations=MAX_NEWTON):
+        """
+        Return the equilibria a quasi-statically moved cable goes through at ``poses`` (T, 6).
+
+        It starts near ``nodes`` (M, 2) at ``poses[0]``; between consecutive poses the clamps
+        move linearly (yaws the short way round) in increments that move no clamped node more
+        than ``increment`` (m; FOLLOW_INCREMENT of the cable's length by default), each
+        continued from the last: the branch a real cable follows. Returns the nodes (T, M, 2)
+        at every pose; raises EquilibriumError (its ``index`` the step) where the cable has no
+        equilibrium to go on to.
+        """
+        poses = np.ascontiguousarray(poses, dtype=float)
+        increment = FOLLOW_INCREMENT * self.cable_length if increment is None else increment
+        out = np.zeros((len(poses), self.size, 2))
+        codes = np.empty(len(poses), dtype=np.int64)
+        kernel.follow(np.array(nodes, dtype=float), poses, self.substeps(poses, increment),
+                      self.subdivisions, self.rest, self.k_s, self.k_b, self.tolerance,
+                      max_iterations, out, codes)
+        failed = np.flatnonzero(codes != kernel.CONVERGED)
+        if failed.size:
+            t = int(failed[0])
+            raise EquilibriumError(f'on its way from step {t - 1} to step {t} '
+                                   + _FOLLOW_FAILURES[int(codes[t])], t)
+        return out
+
+    def substeps(self, poses, increment):
+        """Return, per pose, the increments the move to it takes (none to the first)."""
+        moves = np.diff(poses, axis=0).reshape(-1, 2, 3)
+        turns = np.abs(np.arctan2(np.sin(moves[..., 2]), np.cos(moves[..., 2])))
+        # The clamped node farthest from a gripper is s rest lengths along its yaw.
+        farthest = np.linalg.norm(moves[..., :2], axis=-1) + turns * self.subdivisions * self.rest
+        counts = np.ceil(farthest.max(axis=1) / increment).astype(np.int64)
+        return np.concatenate([[0], np.maximum(counts, 1)])
 
     def sensitivity(self, equilibrium):
         """
@@ -309,82 +316,49 @@ class ClampedRod:
 
         At an equilibrium the free nodes' gradient vanishes: H_ff dx_f = -H_fc dc, with dc the
         clamped nodes' motion for each pose coordinate (a translation, or a turn about the
-        gripper). One banded solve with six right-hand sides, on the factor of the last step.
+        gripper). One banded solve with six right-hand sides, on the equilibrium's factor.
         """
-        poses, blocks = equilibrium.poses, _node_blocks(equilibrium.hessian)
-        s, l_r, M = self.subdivisions, self.rest, self.size
-        moved = np.zeros((M, 2, 6))
-        k = np.arange(s + 1)
-        left = np.array([-np.sin(poses[2]), np.cos(poses[2])])
-        right = np.array([-np.sin(poses[5]), np.cos(poses[5])])
-        moved[:s + 1, 0, 0] = moved[:s + 1, 1, 1] = 1.0
-        moved[:s + 1, :, 2] = (l_r * k)[:, None] * left
-        moved[M - 1 - s:, 0, 3] = moved[M - 1 - s:, 1, 4] = 1.0
-        moved[M - 1 - s:, :, 5] = -(l_r * k[::-1])[:, None] * right
-        # Only the free nodes within two of a clamp couple to it: H_fc dc lives on those four.
-        f0, f1 = self.free.start, self.free.stop
-        rhs = np.zeros((f1 - f0, 2, 6))
-        rhs[:2] = -_block_matvec(blocks[f0 - 2:f0 + 4], moved[f0 - 2:f0 + 4])[2:4]
-        rhs[-2:] = -_block_matvec(blocks[f1 - 4:f1 + 2], moved[f1 - 4:f1 + 2])[2:4]
-        rhs = rhs.reshape(-1, 6)
-        moved[self.free] = _solve(equilibrium.factor, rhs).reshape(-1, 2, 6)
+        moved = np.empty((self.size, 2, 6))
+        kernel.sensitivity(equilibrium.poses, equilibrium.blocks, equilibrium.factor,
+                           self.subdivisions, self.rest, moved)
         return moved
 
+    def sensitivities(self, equilibria):
+        """Return d(nodes)/d(poses) of each equilibrium, (B, M, 2, 6): see :meth:`sensitivity`."""
+        moved = np.empty((len(equilibria), self.size, 2, 6))
+        kernel.sensitivities(np.array([e.poses for e in equilibria]),
+                             np.array([e.blocks for e in equilibria]),
+                             np.array([e.factor for e in equilibria]), self.subdivisions,
+                             self.rest, moved)
+        return moved
 
-def _solve(factor, rhs):
-    """Solve with a banded Cholesky factor (LAPACK dpbtrs; the factor is known to be finite)."""
-    solution, info = lapack.dpbtrs(factor, rhs, lower=0)
-    if info != 0:
-        raise EquilibriumError(f'the banded solve failed (LAPACK info {info})')
-    return solution
+    def stabilities(self, equilibria, guesses=None, iterations=STABILITY_ITERATIONS):
+        """
+        Return :meth:`stability`'s estimates for many equilibria: margins (B,), vectors (B, 2 F).
 
+        ``guesses`` (B, 2 F), if given, start the iterations (a previous estimate's vectors).
+        """
+        factors = np.array([e.factor for e in equilibria])
+        vectors = (np.ones(factors.shape[::2]) if guesses is None
+                   else np.array(guesses, dtype=float))
+        values = np.empty(len(equilibria))
+        kernel.smallest_eigenvalues(factors, vectors, iterations, values)
+        return values, vectors
 
-def _node_hessian(diagonal, upper):
-    """
-    Return the node Hessian's blocks as components: node p with p, p+1 and p+2.
+    def stability(self, equilibrium, guess=None, iterations=STABILITY_ITERATIONS):
+        """
+        Return an estimate of the free nodes' Hessian's smallest eigenvalue (N/m), and its vector.
 
-    The segments' Hessian is block tridiagonal: ``diagonal`` (xx, xy, yy), each (M-1,), and
-    ``upper`` (xx, xy, yx, yy), each (M-2,), segment j with j+1. Each segment is the difference
-    of its two nodes, so ``HN[p, p] = HS[p-1, p-1] + HS[p, p] - HS[p-1, p] - HS[p, p-1]``,
-    ``HN[p, p+1] = HS[p-1, p] - HS[p, p] + HS[p, p+1]`` and ``HN[p, p+2] = -HS[p, p+1]``.
+        The equilibrium's stability margin: how stiffly it resists its softest motion with the
+        clamps held (zero at a fold; an unstable one is not an equilibrium Newton accepts).
+        Inverse iteration on the equilibrium's own factor from ``guess`` (a neighbouring
+        step's vector converges in a few).
+        """
+        size = equilibrium.factor.shape[1]
+        v = np.ones(size) if guess is None or len(guess) != size else np.array(guess)
+        value = kernel.smallest_eigenvalue(equilibrium.factor, v, iterations)
+        return float(value), v
 
-    Returns
-    -------
-    tuple
-        ``(same, next_, after)``: node p with itself (xx, xy, yy), each (M,); with p + 1
-        (xx, xy, yx, yy), each (M-1,); with p + 2 (xx, xy, yx, yy), each (M-2,).
-
-    """
-    def padded(values):
-        return np.concatenate([[0.0], values, [0.0]])
-
-    dxx, dxy, dyy = (padded(v) for v in diagonal)                  # (M+1,): HS[p-1, p-1]
-    uxx, uxy, uyx, uyy = (padded(v) for v in upper)                # (M,): HS[p-1, p]
-    same = (dxx[:-1] + dxx[1:] - 2.0 * uxx, dxy[:-1] + dxy[1:] - uxy - uyx,
-            dyy[:-1] + dyy[1:] - 2.0 * uyy)
-    next_ = tuple(up[:-1] - d[1:-1] + up[1:] for up, d in
-                  ((uxx, dxx), (uxy, dxy), (uyx, dxy), (uyy, dyy)))
-    after = tuple(-v for v in upper)
-    return same, next_, after
-
-
-def _node_blocks(hessian):
-    """Return the node Hessian as blocks (M, 3, 2, 2): node p with p, p+1 and p+2."""
-    same, next_, after = hessian
-    size = len(same[0])
-    blocks = np.zeros((size, 3, 2, 2))
-    blocks[:, 0, 0, 0], blocks[:, 0, 0, 1], blocks[:, 0, 1, 1] = same
-    blocks[:, 0, 1, 0] = same[1]
-    for k, block in ((1, next_), (2, after)):
-        for (a, b), values in zip(((0, 0), (0, 1), (1, 0), (1, 1)), block):
-            blocks[:size - k, k, a, b] = values
-    return blocks
-
-
-def _block_matvec(blocks, v):
-    """Return H v for the symmetric node-block Hessian and v of shape (M, 2, m)."""
-    out = np.einsum('pab,pbm->pam', blocks[:, 0], v)
-    for k in (1, 2):
-        out[:-k] += np.einsum('pab,pbm->pam', blocks[:-k, k], v[k:])
-        out[k:] += np.einsum('pba,pbm->pam', blocks[:-k, k], v[:-k])
-    return out
+    def stable_beyond(self, equilibrium, margin):
+        """Tell whether every eigenvalue of the free nodes' Hessian exceeds ``margin`` (N/m)."""
+        return bool(kernel.positive_beyond(equilibrium.blocks, self.subdivisions, margin))

@@ -10,8 +10,15 @@ mock_gripper:
     publish_rate: 20.0        # Hz of the simulation and of current_shape
     frame_id: world
     plane_z: 0.0              # m
-    cable_model: ideal        # ideal (takes the planned shape) or elastic_rod
+    cable_model: ideal        # ideal (takes the planned shape), elastic_rod or mujoco
     stretch_stiffness: 4849.1 # elastic rod: K_s * l_s (N), the baseline's
-    bend_stiffness: 0.0447    # elastic rod: K_b * l_s (N m^2), the baseline's
-    rod_subdivisions: 3       # elastic rod: links per cable segment
+    bend_stiffness: 0.0447    # elastic rod and mujoco: EI (N m^2), the baseline's
+    rod_subdivisions: 3       # elastic rod and mujoco: links per cable segment
+    table: false              # mujoco: on a table with gravity and friction (false: planar)
+    friction: 0.5             # mujoco on the table: sliding friction coefficient
+    linear_density: 0.1       # mujoco: kg/m
+    radius: 0.005             # mujoco: m
+    damping: 0.03             # mujoco: bending damping (s)
+    shape_noise: 0.0          # m: tracker noise on each published coordinate; 0 = none
+    noise_seed: 0             # the noise's seed; 0 = a fresh one each start
     workspace: [-10.0, 10.0, -10.0, 10.0]  # xmin, xmax, ymin, ymax (m) the grippers reach

@@ -39,17 +39,32 @@ PARAMETERS = (
     Spec('frame_id', 'world', 'frame of the published current_shape'),
     Spec('plane_z', 0.0, 'z (m) of the plane the cable lies in', -100.0, 100.0),
     Spec('cable_model', 'ideal', "ideal (the cable takes the planned shape at the grippers' "
-         'progress) or elastic_rod (a quasi-static discrete elastic rod clamped by the grippers)',
+         'progress), elastic_rod (a quasi-static discrete elastic rod clamped by the grippers) '
+         "or mujoco (MuJoCo's elastic cable, inextensible, in time: the independent physics)",
          choices=tuple(CABLE_MODELS)),
     Spec('stretch_stiffness', 4.8491e3, "elastic rod: K_s * l_s (N), the baseline's by default",
          1e-3, 1e9),
-    Spec('bend_stiffness', 0.0447, "elastic rod: K_b * l_s (N m^2), the baseline's by default",
-         1e-9, 1e6),
-    Spec('rod_subdivisions', 3, "elastic rod: links per cable segment (1: the baseline's rod; "
-         'more: a finer, truer cable)', 1, 10),
+    Spec('bend_stiffness', 0.0447, "elastic rod and mujoco: the cable's EI (N m^2), the "
+         "baseline's by default (thin cables: 1e-3 to 5e-3)", 1e-9, 1e6),
+    Spec('rod_subdivisions', 3, 'elastic rod and mujoco: links per cable segment (1: the '
+         "baseline's rod; more: a finer, truer cable)", 1, 10),
+    Spec('table', False, 'mujoco: the cable lies on a table, with gravity and friction (false: '
+         'planar, frictionless, no gravity)'),
+    Spec('friction', 0.5, "mujoco on the table: the table's sliding friction coefficient",
+         0.0, 5.0),
+    Spec('linear_density', 0.1, "mujoco: the cable's mass per length (kg/m)", 1e-4, 10.0),
+    Spec('radius', 0.005, "mujoco: the cable's radius (m)", 1e-4, 0.1),
+    Spec('damping', 0.03, "mujoco: the cable's bending damping (s)", 0.0, 10.0),
+    Spec('shape_noise', 0.0, 'standard deviation (m) of the noise added to each published '
+         "coordinate, as a tracker's; 0 = none", 0.0, 0.1),
+    Spec('noise_seed', 0, "the noise's seed (0: a fresh one each start)", 0, 2 ** 31 - 1),
     Spec('workspace', [-10.0, 10.0, -10.0, 10.0], 'reachable box of the grippers: xmin, xmax, '
          'ymin, ymax (m); waypoints outside are clamped, with a warning'),
 )
+
+
+ENGINE_REPORT_NS = 10_000_000_000
+"""MuJoCo's warnings are logged at most this often (ns), with their count."""
 
 
 def initial_shape(initial_points, name, placement, num_points, dimension=2, plane_z=0.0):
@@ -60,6 +75,20 @@ def initial_shape(initial_points, name, placement, num_points, dimension=2, plan
     if dimension == 3:
         shape = np.column_stack([shape, np.full(len(shape), plane_z)])
     return shape
+
+
+def cable_options(values):
+    """Return the cable model's options from the node's parameter values."""
+    model = values['cable_model']
+    if model == 'elastic_rod':
+        return {'stretch_stiffness': values['stretch_stiffness'],
+                'bend_stiffness': values['bend_stiffness'],
+                'subdivisions': values['rod_subdivisions']}
+    if model == 'mujoco':
+        return {name: values[name] for name in ('bend_stiffness', 'linear_density', 'radius',
+                                                'damping', 'friction', 'table')} | {
+            'subdivisions': values['rod_subdivisions']}
+    return {}
 
 
 class MockGripperNode(Node):
@@ -77,11 +106,9 @@ class MockGripperNode(Node):
                              f'{values["workspace"]}')
         if shape.shape[1] == 3:     # the box bounds x and y; z is free
             workspace = np.vstack([workspace, [-np.inf, np.inf]])
-        rod = {'stretch_stiffness': values['stretch_stiffness'],
-               'bend_stiffness': values['bend_stiffness'],
-               'subdivisions': values['rod_subdivisions']}
         self.sim = MockGripper(shape, values['max_speed'], values['cable_model'], workspace,
-                               **(rod if values['cable_model'] == 'elastic_rod' else {}))
+                               values['shape_noise'], values['noise_seed'] or None,
+                               **cable_options(values))
         self.shape_pub = self.create_publisher(Path, interface.CURRENT_SHAPE, RELIABLE)
         self.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY,
                                  self._on_plan, LATCHED)
@@ -93,6 +120,7 @@ class MockGripperNode(Node):
         self._last_tick = self.get_clock().now()
         self.started_ns = self._last_tick.nanoseconds
         self.ignored_plans = 0
+        self._engine_seen, self._engine_logged_ns = 0, -ENGINE_REPORT_NS
         self.timer = self.create_timer(1.0 / values['publish_rate'], self._tick)
         self.get_logger().info(
             f'mock gripper holding a {shape.shape[0]}-node cable, model '
@@ -122,14 +150,25 @@ class MockGripperNode(Node):
                               messages.quaternion_to_yaw(msg.pose.orientation),
                               messages.time_nanoseconds(msg.header.stamp))
 
+    def _report_engine(self, now_ns):
+        """Log MuJoCo's own warnings (kept, not printed, by the sim), at most every 10 s."""
+        from scope_ros.sim.mujoco_cable import ENGINE_MESSAGES
+        fresh = len(ENGINE_MESSAGES) - self._engine_seen
+        if fresh > 0 and now_ns - self._engine_logged_ns >= ENGINE_REPORT_NS:
+            message = ENGINE_MESSAGES[-1].splitlines()[0]
+            self.get_logger().warning(f'MuJoCo warned {fresh} times, last: {message}')
+            self._engine_seen, self._engine_logged_ns = len(ENGINE_MESSAGES), now_ns
+
     def _tick(self):
         now = self.get_clock().now()
         dt = (now - self._last_tick).nanoseconds * 1e-9
         self._last_tick = now
-        shape = self.sim.advance(max(dt, 0.0))
+        self.sim.advance(max(dt, 0.0))
+        shape = self.sim.observed()
         for warning in self.sim.warnings:
             self.get_logger().warning(warning)
         self.sim.warnings.clear()
+        self._report_engine(now.nanoseconds)
         header = Header(frame_id=self.get_parameter('frame_id').value, stamp=now.to_msg())
         self.shape_pub.publish(
             messages.shape_to_path(shape, header, self.get_parameter('plane_z').value))

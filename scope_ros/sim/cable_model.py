@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 
 from scope_ros.core import shapes
-from scope_ros.rod.clamped import ClampedRod
+from scope_ros.rod.clamped import ClampedRod, EquilibriumError
 
 
 @dataclasses.dataclass
@@ -44,7 +44,7 @@ class CableModel(abc.ABC):
         return self._shape.copy()
 
     @abc.abstractmethod
-    def update(self, left, right, planned_shape=None):
+    def update(self, left, right, planned_shape=None, dt=0.0):
         """
         Move the cable for new gripper poses and return its shape (N, d).
 
@@ -54,6 +54,9 @@ class CableModel(abc.ABC):
             The poses of the grippers holding node 0 and node N-1.
         planned_shape : numpy.ndarray, shape (N, d), optional
             The plan's shape at the grippers' progress, when a plan is followed.
+        dt : float
+            Seconds since the last update (a dynamic model moves the grippers over them; a
+            quasi-static one settles at once).
 
         """
 
@@ -73,7 +76,7 @@ class IdealCable(CableModel):
         super().__init__(shape)
         self.cable_length = float(shapes.length(self._shape))
 
-    def update(self, left, right, planned_shape=None):
+    def update(self, left, right, planned_shape=None, dt=0.0):
         """Take the planned shape, at the cable's length, if there is one (see base class)."""
         if planned_shape is not None:
             self._shape = shapes.at_length(planned_shape, self.cable_length)
@@ -123,33 +126,37 @@ class ElasticRod(CableModel):
         """Return every node of the rod (M, 2) (a copy)."""
         return self._nodes.copy()
 
-    def update(self, left, right, planned_shape=None):
+    def update(self, left, right, planned_shape=None, dt=0.0):
         """
-        Clamp the ends to the grippers and settle the rest (the plan is not used).
+        Clamp the ends to the grippers and settle the rest (the plan is not used; quasi-static).
 
         Raises
         ------
         scope_ros.rod.clamped.EquilibriumError
-            When no equilibrium is found; the cable keeps its last shape.
+            When no equilibrium is found at all; the cable keeps its last shape.
 
         """
         poses = np.concatenate([np.asarray(left.position, dtype=float)[:2], [left.yaw],
                                 np.asarray(right.position, dtype=float)[:2], [right.yaw]])
-        # A real cable goes through every pose between the last and these: a large move is
-        # made in increments (MAX_MOVE), each settled from the last, so the rod stays on the
-        # branch it was on.
+        # A real cable goes through every pose between the last and these: the rod is
+        # followed along them in small increments, so that it stays on the branch it was on.
         before = self.rod.poses_of(self._shape)
-        move = poses - before
-        move[[2, 5]] = np.angle(np.exp(1j * move[[2, 5]]))
-        increments = max(1, int(np.ceil(np.abs(move / MAX_MOVE).max())))
-        for k in range(1, increments + 1):
-            self._nodes = self.rod.equilibrium(self._nodes, before + move * k / increments).nodes
+        try:
+            self._nodes = self.rod.follow(self._nodes, np.array([before, poses]))[-1]
+        except EquilibriumError:
+            # The branch ends in a fold on the way: the cable snaps, to where its energy
+            # descends from the last shape clamped at the new poses.
+            self._nodes = self.rod.equilibrium(self._nodes, poses).nodes
         self._shape = self.rod.coarse(self._nodes)
         return self.shape
 
 
-MAX_MOVE = np.array([0.005, 0.005, 0.05] * 2)
-"""Largest increment (m, m, rad per gripper) of a pose move the rod settles in one go."""
+def mujoco_cable(shape, **options):
+    """Return a :class:`scope_ros.sim.mujoco_cable.MujocoCable` (MuJoCo loads only for it)."""
+    from scope_ros.sim.mujoco_cable import CableProperties, MujocoCable
+    subdivisions = options.pop('subdivisions', 3)
+    return MujocoCable(shape, CableProperties(**options), subdivisions)
 
-CABLE_MODELS = {'ideal': IdealCable, 'elastic_rod': ElasticRod}
+
+CABLE_MODELS = {'ideal': IdealCable, 'elastic_rod': ElasticRod, 'mujoco': mujoco_cable}
 """Cable models by their ``cable_model`` parameter name."""

@@ -45,6 +45,11 @@ class MockGripper:
         A name in :data:`scope_ros.cable_model.CABLE_MODELS`.
     workspace : array_like, shape (d, 2), optional
         Lower and upper bound of each coordinate the grippers can reach (m); unbounded if None.
+    shape_noise : float
+        Standard deviation (m) of the tracker's noise on each published coordinate
+        (:meth:`observed`); 0 for none.
+    seed : int, optional
+        The noise's seed (None: fresh entropy).
     **model_options
         Passed to the cable model (e.g. the elastic rod's stiffnesses).
 
@@ -55,7 +60,8 @@ class MockGripper:
 
     """
 
-    def __init__(self, shape, max_speed, cable_model='ideal', workspace=None, **model_options):
+    def __init__(self, shape, max_speed, cable_model='ideal', workspace=None, shape_noise=0.0,
+                 seed=None, **model_options):
         if cable_model not in CABLE_MODELS:
             raise ValueError(f'unknown cable_model {cable_model!r}; known: '
                              f'{", ".join(CABLE_MODELS)}')
@@ -75,12 +81,23 @@ class MockGripper:
         self._pending = {side: collections.deque() for side in SIDES}
         self._targets = dict.fromkeys(SIDES)
         self.workspace = None if workspace is None else np.asarray(workspace, dtype=float)
+        if shape_noise < 0.0:
+            raise ValueError(f'shape_noise must not be negative, got {shape_noise}')
+        self.shape_noise = float(shape_noise)
+        self._rng = np.random.default_rng(seed)
         self.warnings = []
 
     @property
     def shape(self):
         """Return the cable's current shape, an (N, d) array."""
         return self.model.shape
+
+    def observed(self):
+        """Return the shape as a tracker reports it: with its noise (``shape_noise``)."""
+        shape = self.model.shape
+        if self.shape_noise > 0.0:
+            shape = shape + self._rng.normal(0.0, self.shape_noise, shape.shape)
+        return shape
 
     def set_plan(self, trajectory, stamp_ns, times_from_start):
         """Follow a new plan (T, N, d) stamped stamp_ns; step t is due times_from_start[t] s on."""
@@ -167,7 +184,7 @@ class MockGripper:
             self.progress = max(self.progress, min(side_progress))
             planned = shape_at(self.trajectory, self.progress)
         try:
-            return self.model.update(self.poses[SIDES[0]], self.poses[SIDES[1]], planned)
+            return self.model.update(self.poses[SIDES[0]], self.poses[SIDES[1]], planned, dt)
         except EquilibriumError as error:
             # The grippers moved on; the cable keeps its last shape until it can follow.
             self.warnings.append(f'the cable model found no equilibrium: {error}')

@@ -231,3 +231,49 @@ def task(name, num_points=20):
     start_name, target_name = TASKS[name]
     return (benchmark_shape(start_name, num_points, 'start'),
             benchmark_shape(target_name, num_points, 'target'))
+
+
+RANDOM_STARTS = ('QSW', 'U', 'I')
+"""The benchmark starts the random tasks take in turn."""
+
+
+def random_task(seed, num_points=20):
+    """
+    Return a held-out task: a benchmark start and a random smooth target of the same length.
+
+    The target's curvature is a sum of three sine modes along the cable (amplitudes up to
+    6 / L each, random phases), its nodes L / (N - 1) apart (the start's mean segment), turned
+    by up to 30 degrees and placed with its centroid 0.1 m beyond the start's in x: an arch,
+    an S or a hook, smooth, and different from every benchmark target.
+
+    Parameters
+    ----------
+    seed : int
+        Chooses the task (the start is ``RANDOM_STARTS[seed % 3]``).
+    num_points : int
+        N.
+
+    Returns
+    -------
+    tuple of numpy.ndarray, each of shape (num_points, 2)
+        ``(start, target)``.
+
+    """
+    rng = np.random.default_rng(seed)
+    start = benchmark_shape(RANDOM_STARTS[seed % len(RANDOM_STARTS)], num_points, 'start')
+    length = float(np.linalg.norm(np.diff(start, axis=0), axis=1).sum())
+    s = np.linspace(0.0, 1.0, 4 * (num_points - 1) + 1)
+    amplitude = rng.uniform(-6.0, 6.0, 3) / length
+    phase = rng.uniform(0.0, 2.0 * np.pi, 3)
+    curvature = sum(a * np.sin((k + 1) * np.pi * s + p)
+                    for k, (a, p) in enumerate(zip(amplitude, phase)))
+    ds = length / (len(s) - 1)
+    angle = np.concatenate([[0.0], np.cumsum(0.5 * (curvature[1:] + curvature[:-1]) * ds)])
+    angle += rng.uniform(-np.pi / 6.0, np.pi / 6.0) - angle.mean()
+    dense = np.concatenate([[[0.0, 0.0]], np.cumsum(
+        ds * np.column_stack([np.cos(angle[1:]), np.sin(angle[1:])]), axis=0)])
+    nodes = dense[::4]
+    # Nodes of the same chord spacing as the start's: rescaled along the polyline.
+    nodes *= (length / (num_points - 1)) / np.linalg.norm(np.diff(nodes, axis=0), axis=1).mean()
+    target = nodes - nodes.mean(axis=0) + start.mean(axis=0) + [TARGET_SHIFT_X, 0.0]
+    return start, target

@@ -1,0 +1,337 @@
+"""
+A cable simulated by MuJoCo: the independent physics the planner's plans are judged on.
+
+The planner's rod (:mod:`scope_ros.rod`) is the planner's own model; this cable is not ours. It
+is MuJoCo's 1D ``flexcomp``, a discrete elastic rod (bending and twist) whose edges keep their
+rest length (an inextensible cable), with ``subdivisions`` edges per segment of the planned
+N-node cable. Each gripper is a mocap body that clamps its end segment of the cable (its
+``subdivisions`` + 1 vertices, a rigid ``connect`` each), so node 1 sits one segment along the
+left gripper's x axis, as the planner's rod and waypoints have it.
+
+Two settings: planar and frictionless (``table=False``: the vertices slide in their plane, no
+gravity; the planner's own assumptions), or lying on a table with gravity and friction
+(``table=True``: an elliptic friction cone with a high impedance ratio, so that static
+friction holds). Its rest shape is straight (MuJoCo's flex takes no curved rest state); the
+cable is placed in its initial shape and left to settle under its clamps.
+"""
+
+import dataclasses
+
+import numpy as np
+
+from scope_ros.core import shapes
+from scope_ros.sim.cable_model import CableModel
+
+TIMESTEP = 2e-3
+"""MuJoCo's time step (s): the discrete integrator is stable here for the cables below."""
+
+SETTLE_SPEED = 1e-4
+"""A cable whose vertices all move slower than this (m/s) is at rest."""
+
+
+@dataclasses.dataclass(frozen=True)
+class CableProperties:
+    """
+    The physical cable.
+
+    Attributes
+    ----------
+    bend_stiffness : float
+        EI (N m^2): 0.0447 is the energy baseline's (stiff); thin cables are 1e-3 to 5e-3.
+    linear_density : float
+        kg/m.
+    radius : float
+        m (its contact with the table, and the cross-section MuJoCo derives EI from).
+    damping : float
+        MuJoCo's elasticity damping (s): how fast bending motion dies out.
+    friction : float
+        The table's sliding friction coefficient (table only).
+    table : bool
+        On a table with gravity and friction; False: planar, frictionless, no gravity.
+
+    """
+
+    bend_stiffness: float = 0.0447
+    linear_density: float = 0.1
+    radius: float = 0.005
+    damping: float = 0.03
+    friction: float = 0.5
+    table: bool = False
+
+    def __post_init__(self):
+        """Refuse properties no cable has."""
+        for name in ('bend_stiffness', 'linear_density', 'radius'):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f'{name} must be positive, got {getattr(self, name)}')
+        if self.damping < 0.0 or self.friction < 0.0:
+            raise ValueError('damping and friction must not be negative, got '
+                             f'{self.damping} and {self.friction}')
+
+
+def _model_xml(length, vertices, subdivisions, cable):
+    """Return the MJCF of a straight cable along x, clamped at both ends by mocap grippers."""
+    rest = length / (vertices - 1)
+    z = cable.radius if cable.table else 0.0
+    # MuJoCo derives the bending stiffness EI from Young's modulus and a round section.
+    young = cable.bend_stiffness / (np.pi * cable.radius ** 4 / 4.0)
+    friction = f'{cable.friction} 0.005 0.0001'
+    if cable.table:
+        option = ('gravity="0 0 -9.81" cone="elliptic" impratio="20"')
+        floor = f'<geom type="plane" size="10 10 0.1" friction="{friction}"/>'
+        contact = (f'<contact condim="3" friction="{friction}" selfcollide="none" '
+                   'solref="0.002 1"/>')
+        dof = ''
+    else:
+        option = 'gravity="0 0 0"'
+        floor = ''
+        contact = '<contact contype="0" conaffinity="0"/>'
+        dof = ' dof="2d"'
+    clamps = [f'<connect body1="rod_{k}" body2="gripL" anchor="0 0 0" solref="2e-4 1"/>'
+              for k in range(subdivisions + 1)]
+    clamps += [f'<connect body1="rod_{vertices - 1 - k}" body2="gripR" anchor="0 0 0" '
+               'solref="2e-4 1"/>' for k in range(subdivisions + 1)]
+    return f"""<mujoco>
+  <option timestep="{TIMESTEP}" {option} integrator="discrete" solver="Newton"
+          iterations="50" tolerance="1e-10"/>
+  <worldbody>
+    {floor}
+    <body name="gripL" mocap="true" pos="0 0 {z}"/>
+    <body name="gripR" mocap="true" pos="{length} 0 {z}"/>
+    <flexcomp name="rod" type="grid" dim="1" count="{vertices} 1 1" spacing="{rest} 1 1"
+              radius="{cable.radius}" mass="{cable.linear_density * length}"
+              pos="{length / 2} 0 {z}"{dof}>
+      {contact}
+      <edge equality="true" solref="2e-4 1"/>
+      <elasticity young="{young}" poisson="0.3" damping="{cable.damping}"/>
+    </flexcomp>
+  </worldbody>
+  <equality>
+    {chr(10).join(clamps)}
+  </equality>
+</mujoco>"""
+
+
+ENGINE_MESSAGES = []
+"""MuJoCo's warning texts since the process began (its own hook is process-wide): kept here,
+not printed, so that a node logs them its own way (MujocoCable.engine_warnings)."""
+
+
+def _keep(message):
+    """Keep a warning of MuJoCo's (its default hook prints it to stderr and to a file)."""
+    ENGINE_MESSAGES.append(str(message).strip())
+
+
+def _quaternion(yaw):
+    """Return the unit quaternion (w, x, y, z) of a rotation by ``yaw`` about z."""
+    return np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
+
+
+class MujocoCable(CableModel):
+    """
+    A cable in MuJoCo, held by two grippers: it moves in time as the grippers do.
+
+    Parameters
+    ----------
+    shape : array_like, shape (N, 2)
+        The cable's initial shape; its length is the cable's. The cable is placed there with
+        its grippers at the shape's end poses and left to settle.
+    cable : CableProperties, optional
+        The physical cable (the baseline's stiffness, planar and frictionless by default).
+    subdivisions : int
+        MuJoCo edges per segment of the N-node cable.
+
+    """
+
+    def __init__(self, shape, cable=None, subdivisions=3):
+        import mujoco
+        super().__init__(shape)
+        mujoco.set_mju_user_warning(_keep)
+        if self._shape.shape[1] != 2 or len(self._shape) < 3:
+            raise ValueError('the MuJoCo cable is planar, of at least 3 nodes; got a shape of '
+                             f'{self._shape.shape}')
+        self._mujoco = mujoco
+        self.cable = cable or CableProperties()
+        self.subdivisions = s = int(subdivisions)
+        self.length = float(shapes.length(self._shape))
+        self.vertices = (len(self._shape) - 1) * s + 1
+        self.model = mujoco.MjModel.from_xml_string(
+            _model_xml(self.length, self.vertices, s, self.cable))
+        self.data = mujoco.MjData(self.model)
+        bodies = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f'rod_{k}')
+                  for k in range(self.vertices)]
+        # Each vertex is a body with slide joints (x, y, and z off the plane): qpos holds its
+        # offset from where the straight rest shape put it.
+        self._address = np.array([self.model.jnt_qposadr[self.model.body_jntadr[b]]
+                                  for b in bodies])
+        self.time = 0.0
+        self.place(self._shape)
+
+    # --- the cable's state --------------------------------------------------------------------
+
+    @property
+    def nodes(self):
+        """Return every MuJoCo vertex's position (V, 3)."""
+        return self.data.flexvert_xpos.copy()
+
+    @property
+    def shape(self):
+        """Return the cable's N nodes (N, 2): every ``subdivisions``-th vertex, in the plane."""
+        return self.data.flexvert_xpos[::self.subdivisions, :2].copy()
+
+    @property
+    def engine_warnings(self):
+        """
+        Return how many warnings MuJoCo raised on this cable since it was last placed.
+
+        In some shapes MuJoCo warns that this model's inertia is close to singular (its flex
+        stiffness is ill-conditioned for its preconditioner) and goes on; the count tells a
+        user that it happened (the texts are in ENGINE_MESSAGES).
+        """
+        return int(sum(w.number for w in self.data.warning))
+
+    @property
+    def speed(self):
+        """Return how fast the fastest vertex moves, in m/s."""
+        return float(np.abs(self.data.qvel).max())
+
+    def place(self, shape, settle=True):
+        """Put the cable in ``shape`` (N, 2), its grippers at its end poses; let it settle."""
+        mujoco = self._mujoco
+        shape = np.asarray(shape, dtype=float)
+        fraction = np.arange(self.subdivisions) / self.subdivisions
+        vertices = np.concatenate([(shape[:-1, None] + fraction[None, :, None]
+                                    * np.diff(shape, axis=0)[:, None]).reshape(-1, 2),
+                                   shape[-1:]])
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+        grid = self.data.flexvert_xpos.copy()           # the straight rest shape
+        for k in range(2):
+            self.data.qpos[self._address + k] = vertices[:, k] - grid[:, k]
+        left, right = shapes.end_yaws(shape)
+        z = grid[0, 2]
+        self._poses = np.array([[*shape[0], left], [*shape[-1], right]])
+        for j in range(2):
+            self.data.mocap_pos[j] = [*self._poses[j, :2], z]
+            self.data.mocap_quat[j] = _quaternion(self._poses[j, 2])
+        mujoco.mj_forward(self.model, self.data)
+        if settle:
+            self.settle()
+
+    def step(self, poses, duration):
+        """
+        Move the grippers linearly to ``poses`` (2, 3: x, y, yaw each) over ``duration`` s.
+
+        The yaws turn the short way round. Returns the shape (N, 2) at the end.
+        """
+        start = self._poses.copy()
+        move = np.asarray(poses, dtype=float) - start
+        move[:, 2] = np.angle(np.exp(1j * move[:, 2]))
+        steps = max(1, int(round(duration / TIMESTEP)))
+        z = self.data.mocap_pos[0, 2]
+        for k in range(1, steps + 1):
+            now = start + move * (k / steps)
+            for j in range(2):
+                self.data.mocap_pos[j] = [now[j, 0], now[j, 1], z]
+                self.data.mocap_quat[j] = _quaternion(now[j, 2])
+            self._mujoco.mj_step(self.model, self.data)
+        self._poses = start + move
+        self.time += steps * TIMESTEP
+        return self.shape
+
+    def settle(self, most=5.0):
+        """Hold the grippers still until the cable is at rest (or ``most`` s); return the shape."""
+        steps = int(round(most / TIMESTEP))
+        for k in range(steps):
+            self._mujoco.mj_step(self.model, self.data)
+            # Checked every 0.1 s: the speed's own cost is small, its noise large.
+            if k % 50 == 49 and self.speed < SETTLE_SPEED:
+                break
+        self.time += (k + 1) * TIMESTEP
+        return self.shape
+
+    # --- the mock gripper's cable model -------------------------------------------------------
+
+    def update(self, left, right, planned_shape=None, dt=0.0):
+        """Move the grippers to these poses over ``dt`` s of simulated time (the plan unused)."""
+        poses = np.array([[*np.asarray(left.position, dtype=float)[:2], left.yaw],
+                          [*np.asarray(right.position, dtype=float)[:2], right.yaw]])
+        return self.step(poses, dt)
+
+
+@dataclasses.dataclass
+class MujocoExecution:
+    """
+    A plan's gripper poses executed open loop on the MuJoCo cable.
+
+    Attributes
+    ----------
+    executed : numpy.ndarray, shape (T, N, 2)
+        The cable's shape at every planned step, once at rest there.
+    planned_mean, planned_max : float
+        Mean and max node distance (m) between planned and executed shapes over the steps.
+    step_means : numpy.ndarray, shape (T,)
+        The mean node distance at each step.
+    final_mean, final_max : float
+        Mean and max node distance (m) from the final executed shape to the target.
+    simulated : float
+        Simulated seconds.
+    engine_warnings : int
+        MuJoCo's warnings on the way (MujocoCable.engine_warnings).
+
+    """
+
+    executed: np.ndarray
+    planned_mean: float
+    planned_max: float
+    step_means: np.ndarray
+    final_mean: float
+    final_max: float
+    simulated: float
+    engine_warnings: int = 0
+
+
+def execute(trajectory, start=None, target=None, cable=None, subdivisions=3, move_time=1.0,
+            settle_time=3.0):
+    """
+    Execute a plan's gripper poses on a MuJoCo cable starting in ``start``.
+
+    Each step's poses are reached linearly in ``move_time`` s, then the grippers hold still
+    until the cable is at rest (at most ``settle_time`` s), as a careful robot would run a plan.
+
+    Parameters
+    ----------
+    trajectory : numpy.ndarray, shape (T, N, 2)
+        The plan.
+    start : numpy.ndarray, shape (N, 2), optional
+        The cable's shape before the plan (its length the cable's); the plan's first shape by
+        default.
+    target : numpy.ndarray, shape (N, 2), optional
+        The shape wanted at the end; the plan's last shape by default.
+    cable : CableProperties, optional
+        The physical cable.
+    subdivisions : int
+        MuJoCo edges per segment.
+    move_time, settle_time : float
+        Seconds per step's move, and at most to settle after it.
+
+    Returns
+    -------
+    MujocoExecution
+
+    """
+    trajectory = np.asarray(trajectory, dtype=float)
+    target = trajectory[-1] if target is None else np.asarray(target, dtype=float)
+    simulated = MujocoCable(trajectory[0] if start is None else start, cable, subdivisions)
+    positions, yaws = shapes.gripper_poses(trajectory)
+    poses = np.concatenate([positions, yaws[..., None]], axis=-1)          # (T, 2, 3)
+    simulated.step(poses[0], move_time)
+    executed = [simulated.settle(settle_time)]
+    for pose in poses[1:]:
+        simulated.step(pose, move_time)
+        executed.append(simulated.settle(settle_time))
+    executed = np.array(executed)
+    distance = np.linalg.norm(executed - trajectory, axis=-1)
+    final_mean, final_max = shapes.shape_error(executed[-1], target)
+    return MujocoExecution(executed, float(distance.mean()), float(distance.max()),
+                           distance.mean(axis=1), final_mean, final_max, simulated.time,
+                           simulated.engine_warnings)

@@ -7,9 +7,13 @@ scope_planner:
     w_smooth: 1.0           # w1: smoothness weight
     w_guide: 0.1            # w2: guide weight (the paper advises w1 >> w2)
     length_tolerance: 0.01  # m: largest target-length difference accepted
-    guide: linear           # SCOPE guide: linear or angle
+    guide: angle            # SCOPE guide: angle (plans best) or linear (the paper's)
     method: scope           # scope, scope_inextensible, scope_physical, or energy (the baseline)
     rod_subdivisions: 3     # scope_physical: links per cable segment of the planner's rod
+    stretch_stiffness: 20000.0  # N: scope_physical's rod in stretch (EA)
+    bend_stiffness: 0.0447  # N m^2: scope_physical's rod in bending (EI)
+    max_tension: 5.0        # N: largest force a scope_physical plan may put in the cable
+    min_stability: 4.0      # EI/L^3: least stability margin of a scope_physical plan's shapes
     reach_tolerance: 0.005  # m: predicted final error beyond which the status warns
     solver_time_limit: 0.0  # s per plan; 0 = no limit
     planar_tolerance: 0.001 # m: largest distance of any point from the cable's plane

@@ -86,12 +86,14 @@ def test_the_parameter_service_refuses_invalid_values_with_a_reason(ros, planner
     result = set_parameter(ros, 'guide', 'spline')
     assert not result.successful
     assert result.reason == "guide must be one of linear, angle; got 'spline'"
-    assert planner.param('guide') == 'linear' and planner.param('num_points') == 20
+    assert planner.param('guide') == 'angle' and planner.param('num_points') == 20
     assert set_parameter(ros, 'num_steps', 9).successful
     assert planner.param('num_steps') == 9
 
 
-def test_a_plan_goes_out_on_every_topic_and_reaches_a_late_subscriber(ros, planner):
+def test_a_plan_goes_out_on_every_topic_and_reaches_a_late_subscriber(ros):
+    # The paper's linear guide, whose compression the test can compute on its own.
+    planner = make_planner(ros, guide='linear')
     client = Client(ros)
     start, target = tasks.task('U->QSW')
     status = client.send(planner, start, target, frame='table')
@@ -364,7 +366,7 @@ def test_the_cable_keeps_the_length_of_its_first_shape_until_renewed(ros, planne
 
 
 def test_a_plan_that_collapses_the_cable_is_refused(ros):
-    planner = make_planner(ros, num_steps=21)
+    planner = make_planner(ros, num_steps=21, guide='linear')
     client = Client(ros)
     line = np.column_stack([np.linspace(0.0, 0.69, 20), np.zeros(20)])
     # The target is the line reversed: SCOPE's interpolation squeezes it to a point at step 10.
@@ -421,3 +423,50 @@ def test_a_target_near_the_last_one_is_planned_warm_and_equals_the_cold_plan(ros
     # A target far from the last one starts cold.
     far = client.send(planner, None, tasks.task('I->S')[0] + [0.3, 0.0])
     assert status_values(far)['warm_start'] == 'False'
+
+
+@pytest.mark.numeric
+def test_a_physical_plan_reports_its_motion_and_streams_velocities_of_its_poses(ros):
+    planner = make_planner(ros, method='scope_physical', guide='angle', step_duration=0.5)
+    client = Client(ros)
+    grippers = Collector()
+    ros.node('gripper_listener').create_subscription(
+        MultiDOFJointTrajectory, interface.GRIPPER_TRAJECTORY, grippers, LATCHED)
+    start, target = tasks.task('U->QSW')
+    status = client.send(planner, start, target)
+    assert status.level == DiagnosticStatus.OK, status.message
+    values = status_values(status)
+    trajectory = planner.plan.trajectory
+    length = np.linalg.norm(np.diff(start, axis=0), axis=1).sum()
+    # The figures, measured here from the published shapes: each gripper holds an end node,
+    # its yaw along the end segment.
+    for side, end, inner in (('left', 0, 1), ('right', -1, -2)):
+        held = trajectory[:, end]
+        path = np.linalg.norm(np.diff(held, axis=0), axis=1)
+        along = trajectory[:, end] - trajectory[:, inner] if end else (
+            trajectory[:, inner] - trajectory[:, end])
+        yaw = np.unwrap(np.arctan2(along[:, 1], along[:, 0]))
+        step = np.hypot(path, 0.25 * length * np.abs(np.diff(yaw)))
+        assert float(values[f'{side}_path_m']) == pytest.approx(path.sum(), abs=1e-6)
+        assert float(values[f'{side}_largest_step_m']) == pytest.approx(step.max(), abs=1e-6)
+    longest = np.linalg.norm(np.diff(trajectory, axis=1), axis=-1).sum(axis=1).max()
+    assert float(values['largest_stretch_m']) == pytest.approx(longest - length, abs=1e-6)
+    assert 0.0 < float(values['min_stability_n_per_m'])
+    assert float(values['max_tension_n']) <= planner.param('max_tension') * 1.05
+    # The grippers' trajectory carries velocities: its poses' central differences over the
+    # step duration (one-sided at the ends), the yaw rate about z.
+    assert grippers.wait_for()
+    points = grippers.messages[-1].points
+    position = np.array([[[tf.translation.x, tf.translation.y] for tf in p.transforms]
+                         for p in points])
+    yaw = np.unwrap(np.array([[messages.quaternion_to_yaw(tf.rotation) for tf in p.transforms]
+                              for p in points]), axis=0)
+    linear = np.array([[[v.linear.x, v.linear.y] for v in p.velocities] for p in points])
+    angular = np.array([[v.angular.z for v in p.velocities] for p in points])
+    np.testing.assert_allclose(linear, np.gradient(position, 0.5, axis=0), rtol=0, atol=1e-9)
+    # d x (d_{t+1} - d_{t-1}) / 2 dt of the unit direction d is sin(turn) / 2 dt: within
+    # turn^2 / 6 of the yaw's central difference (a few degrees a step here).
+    rate = np.gradient(yaw, 0.5, axis=0)
+    turn = np.abs(np.diff(yaw, axis=0)).max()
+    np.testing.assert_allclose(angular, rate, rtol=turn ** 2, atol=1e-9)
+    assert np.abs(rate).max() > 1e-3                      # the grippers do turn

@@ -222,7 +222,7 @@ def test_a_storm_of_malformed_and_valid_targets(ros):
           f'{counts["plans"] + 1} plans made; by kind: '
           f'{ {k: v for k, v in counts.items() if k not in ("sent", "errors", "plans")} }')
     assert final.level == DiagnosticStatus.OK
-    expected = core.plan(start, target, 20, guide='linear').trajectory
+    expected = core.plan(start, target, 20, guide='angle').trajectory   # the node's default
     np.testing.assert_allclose(planner.plan.trajectory, expected, rtol=0, atol=1e-12)
     # Exactly one status per message: nothing doubled, nothing lost.
     statuses = client.statuses()

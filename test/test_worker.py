@@ -12,7 +12,8 @@ from scope_ros.sim import tasks
 SETTINGS = Settings(num_steps=6, step_duration=0.1, w_smooth=1.0, w_guide=0.1, guide='linear',
                     method='scope', solver_time_limit=0.0, length_tolerance=0.01,
                     planar_tolerance=0.001, rod_subdivisions=3, reach_tolerance=0.005,
-                    max_compression=0.25)
+                    max_compression=0.25, stretch_stiffness=2e4, bend_stiffness=0.0447,
+                    max_tension=5.0, min_stability=4.0)
 
 
 def job(request_id, replan=None):

@@ -93,6 +93,15 @@ class PlanResult:
         SCOPE's cone multipliers, ((T-2)(N-1),), of a certified plan (zero for inactive cones;
         they do not change with the frame or the scale); a later plan starts from them
         (``warm_start``).
+    min_stability : float
+        For a plan of equilibria (scope_physical): the least stability margin over its steps,
+        the smallest eigenvalue (N/m) of the rod's Hessian with the clamps held; NaN for
+        other methods.
+    max_tension : float
+        For a plan of equilibria: the largest axial force (N) in the cable; NaN otherwise.
+    warning : str
+        What a user should know of a successful plan before running it ('' when nothing):
+        a published plan with it is reported at WARN.
 
     """
 
@@ -108,6 +117,9 @@ class PlanResult:
     iterations: int = 0
     final_error: float = float('nan')
     multipliers: object = None
+    min_stability: float = float('nan')
+    max_tension: float = float('nan')
+    warning: str = ''
 
     @property
     def success(self):

@@ -1,18 +1,19 @@
 """
-``method: scope_physical``: plans whose every shape is an equilibrium of the elastic rod.
+``method: scope_physical``: stable equilibria of the rod, with poses a robot can run.
 
-SCOPE (refined to exact segment lengths, angle guide by default) gives the shapes the cable
-should pass through. The rod cannot take most of them: a cable held at two poses settles into
-the equilibrium those poses and its history allow. So, step by step from the current shape, the
-gripper poses are chosen so that the rod's equilibrium (continued from the previous step's, so
-the buckling branch is followed) comes as close as it can to SCOPE's shape, with a penalty on
-moving the poses (smooth motion); at the last step the poses are chosen to bring the
-equilibrium as close as possible to the target, which is generally not a resting shape
-(docs/method.md, section 12).
+Every planned shape is a stable equilibrium of the rod, and the gripper poses that hold them
+move as a robot can run them.
 
-Each step is one Gauss-Newton update of the six pose coordinates, the last a Levenberg-Marquardt
-search: an equilibrium is a few banded Newton steps, and its sensitivity to the poses six
-banded solves (:class:`scope_ros.rod.clamped.ClampedRod`).
+SCOPE (refined towards exact segment lengths, angle guide by default) gives the shapes the cable
+should pass through: a guide, which need not be exact. The rod cannot take most of them: a cable
+held at two poses settles into the equilibrium those poses and its history allow. So the poses
+of every step are chosen together (:mod:`scope_ros.physical.poses`): the rod's equilibria as
+close as they come to SCOPE's shapes along the way and to the target at the end, the poses
+moving smoothly, no link pulled beyond ``max_tension``. Then every step is checked: its stability
+margin (the rod's stiffness against its softest motion, clamps held) and the way between it and
+the next (the equilibrium half-way, reached from both sides, so that no fold lies between).
+A plan through a fold is refused; one whose margin stays below ``min_stability`` is planned with
+the step named (docs/planning-methods.md).
 """
 
 import dataclasses
@@ -23,49 +24,55 @@ import numpy as np
 from scope_ros.core import shapes
 from scope_ros.core.planner import Planner
 from scope_ros.core.result import failure, PlanResult, Status
+from scope_ros.physical.poses import directions, initial_poses, PoseSearch
 from scope_ros.rod.clamped import ClampedRod, EquilibriumError
 
 REFERENCE_TOLERANCE = 1e-4
 """Segment-length tolerance (m) of the refined SCOPE plan the rod follows: the rod's own
-shapes differ from it by millimetres, and the refinement's last digits cost most of its time."""
+shapes differ from it by millimetres."""
 
-SMOOTHNESS = 0.05
-"""Weight of a pose's move from the previous step against the shape error (per node)."""
+REFERENCE_ITERATIONS = 20
+"""Refinement iterations the reference may take: its last iterate guides, exact or not."""
 
-YAW_LENGTH = 0.25
-"""Metres per radian when a yaw change is weighed against a position change (of L)."""
+STRETCH_STIFFNESS = 2e4
+"""The planner's rod in stretch, k_s (N): a real cable's order (1e4-1e5 N), so that a plan
+cannot reach a shape by pulling (0.17 mm of stretch at 5 N over 0.7 m)."""
 
-MAX_LM = (0, 24)
-"""Levenberg-Marquardt iterations per step at the most (along the way, at the last step): a
-step along the way is its one Gauss-Newton update, which follows the reference closely enough
-(a second iteration moved the shapes by about 1 mm, at twice the time)."""
+MAX_TENSION = 5.0
+"""Largest axial force (N) a plan may put in the cable (and on the grippers)."""
 
-CONTINUATION = 4
-"""Increments a pose move is made in when the rod's answer is far from its linear response."""
+MIN_STABILITY = 4.0
+"""Least stability margin a plan's steps should keep, in units of EI / L^3 (the stiffness of
+the cable's softest mode as a whole, 0.14 N/m for the baseline's cable): below about that,
+MuJoCo's cable and the planner's rod part by more than half a millimetre at the target."""
 
-BRANCH_JUMP = 5e-4
-"""A departure (m) from the linear response below which no branch jump is suspected."""
+OTHER_GUIDE = {'angle': 'linear', 'linear': 'angle'}
+"""The guide whose poses a plan searches from when its own guide's lead the cable astray."""
 
-MAX_POSE_STEP = 0.02
-"""Largest pose change (m, or yaw times YAW_LENGTH L) one search step may try."""
+BRANCH_MATCH = 1e-5
+"""The cable, followed along the planned poses, must come to every planned equilibrium
+within this (m): else the plan's shape is one it cannot reach without snapping."""
 
-CLOSE_ENOUGH = 5e-5
-"""A step's search stops once its shape is this close (m, root mean square) to what it wants."""
 
-DIRECT_NEWTON = 6
-"""Newton steps a move made in one go may take before it is made in increments instead."""
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """
+    What a physical plan leaves for a replan.
 
-STEP_TOLERANCE = 1e-6
-"""Stop a step's search when the poses move less than this (m, or yaw times YAW_LENGTH L)."""
+    Its poses, equilibria, reference and the net directions of its poses (a replan's: those
+    of the plan it continues).
+    """
 
-DECREASE_TOLERANCE = (1e-2, 1e-5)
-"""... or when an iteration lowers the step's cost by less than this fraction (along the way,
-at the last step)."""
+    result: PlanResult
+    poses: np.ndarray
+    nodes: np.ndarray
+    reference: np.ndarray
+    directions: np.ndarray
 
 
 class PhysicalPlanner:
     """
-    Plans with ``method: scope_physical``; keeps SCOPE's problems and one rod per size.
+    Plans with ``method: scope_physical``; keeps SCOPE's problems and the last plan.
 
     Parameters
     ----------
@@ -74,37 +81,48 @@ class PhysicalPlanner:
     subdivisions : int
         Links per cable segment of the planner's rod.
     stretch_stiffness, bend_stiffness : float, optional
-        The rod's k_s (N) and k_b (N m^2); the baseline's by default.
+        The rod's k_s (N) and k_b = EI (N m^2): STRETCH_STIFFNESS and the baseline's k_b by
+        default.
+    max_tension : float
+        Largest axial force (N) of any link in a plan.
+    min_stability : float
+        Least stability margin, in units of EI / L^3, below which a plan is reported.
 
     """
 
     def __init__(self, planner=None, subdivisions=3, stretch_stiffness=None,
-                 bend_stiffness=None):
+                 bend_stiffness=None, max_tension=MAX_TENSION, min_stability=MIN_STABILITY):
         self.planner = planner or Planner()
         self.subdivisions = int(subdivisions)
-        self.stiffness = {name: value for name, value in (
-            ('stretch_stiffness', stretch_stiffness), ('bend_stiffness', bend_stiffness))
-            if value is not None}
+        self.stiffness = {'stretch_stiffness': STRETCH_STIFFNESS if stretch_stiffness is None
+                          else float(stretch_stiffness)}
+        if bend_stiffness is not None:
+            self.stiffness['bend_stiffness'] = float(bend_stiffness)
+        self.max_tension = float(max_tension)
+        self.min_stability = float(min_stability)
+        self.last = None
 
     def rod(self, num_points, cable_length):
         """Return the planner's rod for a cable of N nodes and length L."""
         return ClampedRod(num_points, cable_length, self.subdivisions, **self.stiffness)
 
     def plan(self, start, target, num_steps, guide='angle', w_smooth=1.0, w_guide=0.1,
-             cable_length=None, warm_start=None, time_limit=None, smoothness=SMOOTHNESS):
+             cable_length=None, warm_start=None, time_limit=None):
         """
-        Plan T equilibria of the rod from ``start`` (N, 2) towards ``target`` (N, 2).
+        Plan T stable equilibria of the rod from ``start`` (N, 2) towards ``target`` (N, 2).
 
         Takes :func:`scope_ros.core.plan`'s arguments (the guide and weights of the reference
-        SCOPE plan). ``warm_start``, a previous scope_physical plan ending in the same slot
-        (a closed-loop replan), is the reference instead: its remaining shapes are what the
-        cable should still do, its poses the first guesses. ``time_limit`` bounds the plan.
+        SCOPE plan). ``warm_start``, the last plan this planner made, when the plan replans its
+        remaining steps from the cable's shape now (a closed-loop replan): its poses and
+        equilibria are the first guesses, its reference the shapes to follow. ``time_limit``
+        bounds the plan.
 
         Returns
         -------
         PlanResult
-            ``Status.CONVERGED``: every step's equilibrium was found; ``final_error`` is the
-            mean node distance of the last equilibrium to the target.
+            ``Status.CONVERGED``: every step a stable equilibrium, no fold between steps;
+            ``final_error`` the last equilibrium's mean node distance to the target,
+            ``min_stability`` and ``max_tension`` its margin and largest force.
 
         """
         began = time.perf_counter()
@@ -115,191 +133,187 @@ class PhysicalPlanner:
                              f'{target.shape} must both be (N, 2)')
         if cable_length is None:
             cable_length = float(shapes.length(start))
-        seed = _seed(warm_start, num_steps, start.shape)
+        deadline = None if not time_limit else began + float(time_limit)
+        rod = self.rod(len(start), cable_length)
+
+        def failed(status, reason, compiled=False):
+            return dataclasses.replace(
+                failure(status, reason, cable_length, cable_length / (len(start) - 1),
+                        time.perf_counter() - began, 'scope_physical'), compiled=compiled)
+
+        seed = self._seed(warm_start, num_steps, start.shape)
+        compiled, kept_directions, search = False, None, 0
         if seed is None:
             reference = self.planner.plan_inextensible(
                 start, target, num_steps, guide, w_smooth, w_guide, cable_length=cable_length,
-                time_limit=time_limit, tolerance=REFERENCE_TOLERANCE)
-            if not reference.success:
-                return dataclasses.replace(
-                    reference, reason=f'the reference SCOPE plan failed: {reference.reason}',
-                    solve_time=time.perf_counter() - began, solve_path='scope_physical')
-            shapes_wanted, segment_length, compiled = (reference.trajectory,
-                                                       reference.segment_length,
-                                                       reference.compiled)
+                time_limit=time_limit, tolerance=REFERENCE_TOLERANCE,
+                max_iterations=REFERENCE_ITERATIONS, keep_last=True)
+            if reference.trajectory is None:
+                return failed(reference.status,
+                              f'the reference SCOPE plan failed: {reference.reason}')
+            wanted, compiled = reference.trajectory, reference.compiled
+            guess_poses, guess_nodes = initial_poses(wanted), None
         else:
-            shapes_wanted, segment_length, compiled = seed[0], cable_length / (
-                len(start) - 1), False
-        rod = self.rod(len(start), cable_length)
-        deadline = None if not time_limit else began + time_limit
+            wanted, guess_poses, guess_nodes, kept_directions = seed
         try:
-            equilibria = self._follow(rod, start, shapes_wanted, target, smoothness,
-                                      None if seed is None else seed[1], deadline)
+            first = rod.equilibrium(rod.refine(start), rod.poses_of(start))
+            state, search = self._search(rod, first, wanted, target, guess_poses, guess_nodes,
+                                         kept_directions, deadline)
+            if state is None:
+                return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit', compiled)
+            fold, followed, reached = self.check(rod, state)
+            if fold is not None and seed is None:
+                # The guide's own shapes led the cable to a branch it leaves. The other
+                # guide's poses turn the wrists differently at the start: search from them,
+                # for the same shapes.
+                other = self.planner.plan_inextensible(
+                    start, target, num_steps, OTHER_GUIDE[guide], w_smooth, w_guide,
+                    cable_length=cable_length, time_limit=time_limit,
+                    tolerance=REFERENCE_TOLERANCE, max_iterations=REFERENCE_ITERATIONS,
+                    keep_last=True)
+                if other.trajectory is not None:
+                    retry, iterations = self._search(rod, first, wanted, target,
+                                                     initial_poses(other.trajectory), None,
+                                                     kept_directions, deadline)
+                    search += iterations
+                    if retry is None:
+                        return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit',
+                                      compiled)
+                    retried = self.check(rod, retry)
+                    if retried[0] is None:
+                        state, (fold, followed, reached) = retry, retried
+            if fold is not None:
+                # Search again from the way the cable does go (to the fold, then holding
+                # still), taking only poses along which it comes to the equilibria planned.
+                poses = state.poses.copy()
+                poses[reached:] = poses[reached - 1]
+                followed[reached:] = followed[reached - 1]
+                state, iterations = self._search(
+                    rod, first, wanted, target, poses, followed, kept_directions, deadline,
+                    admissible=lambda trial: self.check(rod, trial)[0] is None)
+                search += iterations
+                if state is None:
+                    return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit',
+                                  compiled)
+                fold = self.check(rod, state)[0]
         except EquilibriumError as error:
-            return failure(Status.NOT_CONVERGED, str(error), cable_length, segment_length,
-                           time.perf_counter() - began, 'scope_physical')
-        if equilibria is None:
-            return failure(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit',
-                           cable_length, segment_length, time.perf_counter() - began,
-                           'scope_physical')
-        trajectory = np.array([rod.coarse(e.nodes) for e in equilibria])
+            return failed(Status.NOT_CONVERGED, f'no equilibrium path: {error}', compiled)
+        if fold is not None:
+            return failed(Status.NOT_CONVERGED, fold, compiled)
+        margins = state.margins
+        trajectory = np.array([rod.coarse(e.nodes) for e in state.equilibria])
         final_error = shapes.shape_error(trajectory[-1], target)[0]
-        worst = max(e.force for e in equilibria)
-        return PlanResult(
-            trajectory=trajectory, status=Status.CONVERGED,
-            reason=(f'every step an equilibrium of the rod (largest force on a free node '
-                    f'{worst:.1e} N); the last {1e3 * final_error:.2f} mm (mean) from the target'),
+        tension = float(np.max(rod.stretch_stiffness * (
+            np.linalg.norm(np.diff(state.nodes, axis=1), axis=-1) / rod.rest - 1.0)))
+        reason, warning = self._reason(rod, margins, final_error, tension)
+        result = PlanResult(
+            trajectory=trajectory, status=Status.CONVERGED, reason=reason, warning=warning,
             solve_time=time.perf_counter() - began, cable_length=cable_length,
-            segment_length=segment_length, solve_path='scope_physical', compiled=compiled,
-            final_error=final_error)
+            segment_length=cable_length / (len(start) - 1), solve_path='scope_physical',
+            compiled=compiled, iterations=search, final_error=final_error,
+            min_stability=float(margins.min()), max_tension=tension)
+        self.last = Plan(result, state.poses, state.nodes, wanted,
+                         directions(state.poses) if kept_directions is None else kept_directions)
+        return result
 
-    def _follow(self, rod, start, reference, target, smoothness, seed, deadline):
-        """Choose each step's poses; return the T equilibria, or None past the deadline."""
-        T, N = reference.shape[:2]
-        weight = smoothness * N
-        scale = np.array([1.0, 1.0, YAW_LENGTH * rod.cable_length] * 2)
-        current = rod.equilibrium(rod.refine(start), ClampedRod.poses_of(start))
-        sensitivity = rod.sensitivity(current)
-        equilibria = [current]
-        for t in range(1, T):
-            if deadline is not None and time.perf_counter() > deadline:
-                return None
-            last = t == T - 1
-            guess = None if seed is None else seed[t]
-            # A replan takes the last plan's poses for the steps along the way (the shapes they
-            # give from where the cable is now are its prediction) and chooses the last again.
-            iterations = MAX_LM[last] if seed is None or last else 0
-            current, sensitivity = self._step(
-                rod, current, sensitivity, target if last else reference[t],
-                0.0 if last or seed is not None else weight, scale, guess, iterations,
-                DECREASE_TOLERANCE[last])
-            equilibria.append(current)
-        return equilibria
+    def scale(self, rod):
+        """Return EI / L^3 (N/m): the unit of the stability margin's threshold."""
+        return rod.bend_stiffness / rod.cable_length ** 3
+
+    def _search(self, rod, first, wanted, target, guess_poses, guess_nodes, kept_directions,
+                deadline, admissible=None):
+        """
+        Return the searched PoseState (None past the deadline) and its iterations.
+
+        ``admissible`` (a predicate on trial states), where given, is what every accepted step
+        of the search must satisfy.
+        """
+        guess_poses = np.array(guess_poses, dtype=float)
+        guess_poses[0] = first.poses
+        if guess_nodes is None:
+            # The first guess of every step's shape is where the cable goes when the grippers
+            # take the first guess of the poses: the branch a real cable would be on.
+            try:
+                guess_nodes = rod.follow(first.nodes, guess_poses)
+            except EquilibriumError as error:
+                # No way along those poses beyond step error.index: each later step from its
+                # reference shape, and the check after the search says whether that holds.
+                guess_nodes = np.array([first.nodes] + [rod.refine(shape)
+                                                        for shape in wanted[1:]])
+                if error.index > 1:
+                    guess_nodes[:error.index] = rod.follow(first.nodes,
+                                                           guess_poses[:error.index])
+        equilibria = [first] + rod.equilibria(guess_nodes[1:], guess_poses[1:])
+        search = PoseSearch(rod, wanted, target, self.max_tension,
+                            self.min_stability * self.scale(rod), kept_directions)
+        state = search.state(guess_poses, equilibria)
+        state, iterations = search.search(
+            state, lambda: deadline is not None and time.perf_counter() > deadline,
+            admissible=admissible)
+        if deadline is not None and time.perf_counter() > deadline:
+            return None, iterations
+        return state, iterations
 
     @staticmethod
-    def _step(rod, previous, sensitivity, wanted, weight, scale, guess, iterations, tolerance):
+    def check(rod, state):
         """
-        Choose one step's poses: the equilibrium nearest ``wanted``, the poses moving little.
+        Return why the cable would not take the planned shapes, where it goes, how far.
 
-        Minimises ``|x(q) - wanted|^2 + weight |scale (q - q_prev)|^2`` over the six poses q, x
-        the rod's N nodes at its equilibrium continued from the previous step's. The first
-        guess is one Gauss-Newton step of its linearisation about the previous equilibrium
-        (its sensitivity), or ``guess`` (a previous plan's poses); Levenberg-Marquardt goes on
-        from there for at most ``iterations`` iterations.
+        The reason is None where it would; the nodes are those it comes to, and the count the
+        steps it reaches.
 
-        Returns
-        -------
-        tuple
-            The step's Equilibrium, and its sensitivity (M, 2, 6).
-
+        The grippers move linearly from one step's poses to the next: the cable, moved so in
+        small increments from the start (ClampedRod.follow), must come to every planned
+        equilibrium (within BRANCH_MATCH). Where it finds no equilibrium to go on to, or snaps,
+        a fold lies on its way (its nodes from there are the plan's); where it comes to
+        another, the plan's is a second equilibrium of those poses it cannot reach.
         """
-        s = rod.subdivisions
-        previous_poses = previous.poses
+        try:
+            followed = rod.follow(state.equilibria[0].nodes, state.poses)
+        except EquilibriumError as error:
+            followed = state.nodes.copy()
+            if error.index > 1:
+                followed[:error.index] = rod.follow(state.equilibria[0].nodes,
+                                                    state.poses[:error.index])
+            return f'the plan passes a fold of the rod: {error}', followed, error.index
+        apart = np.abs(followed - state.nodes).max(axis=(1, 2))
+        away = np.flatnonzero(apart > BRANCH_MATCH)
+        if away.size:
+            t = int(away[0])
+            return (f"the plan leaves the cable's branch between steps {t - 1} and {t}: moved "
+                    f'there, the cable rests {1e3 * apart[t]:.1f} mm from the planned shape of '
+                    f'step {t} (it could get there only by snapping)'), followed, len(followed)
+        return None, followed, len(followed)
 
-        def cost(equilibrium):
-            residual = (rod.coarse(equilibrium.nodes) - wanted).ravel()
-            move = (equilibrium.poses - previous_poses) * scale
-            return float(residual @ residual + weight * (move @ move)), residual, move
+    def _reason(self, rod, margins, final_error, tension):
+        """Return the plan's reason and its warning ('' when its margins are all healthy)."""
+        least = int(np.argmin(margins))
+        relative = margins[least] / self.scale(rod)
+        reason = (f'every step a stable equilibrium of the rod (least margin '
+                  f'{margins[least]:.2f} N/m at step {least}, {relative:.1f} EI/L^3; largest '
+                  f'force {tension:.1f} N); the last {1e3 * final_error:.2f} mm (mean) from the '
+                  'target')
+        warning = ''
+        if relative < self.min_stability:
+            warning = (f'step {least} holds its shape with a stability margin of '
+                       f'{relative:.1f} EI/L^3, below min_stability {self.min_stability:.1f}: '
+                       'a small disturbance may make the cable snap there')
+        return reason, warning
 
-        def solve_for(sensitivity, residual, move, damping):
-            jacobian = sensitivity[::s].reshape(-1, 6)                  # d nodes / d poses
-            normal = jacobian.T @ jacobian + weight * np.diag(scale ** 2)
-            gradient = jacobian.T @ residual + weight * scale * move
-            step = np.linalg.solve(normal + damping * np.diag(np.diag(normal)), -gradient)
-            # Without the motion penalty nothing bounds the step: a trust region, as the
-            # linearisation holds for moves of about a segment's length.
-            largest = np.abs(step * scale).max()
-            if weight > 0.0 or largest <= MAX_POSE_STEP:
-                return step
-            return step * (MAX_POSE_STEP / largest)
+    def _seed(self, warm_start, num_steps, shape):
+        """
+        Return what a replan starts from: the last plan's last ``num_steps`` steps.
 
-        if guess is None:
-            _, residual, move = cost(previous)
-            step = solve_for(sensitivity, residual, move, 0.0)
-        else:
-            step = np.asarray(guess, dtype=float) - previous_poses
-            # The same yaws, the short way round from the last step's.
-            step[[2, 5]] = np.angle(np.exp(1j * step[[2, 5]]))
-        for _ in range(4):
-            try:
-                current = _move(rod, previous, sensitivity, step)
-                break
-            except EquilibriumError:
-                step = step / 2.0             # too far for the rod to follow at once
-        else:
-            current = _move(rod, previous, sensitivity, step)
-        sensitivity = rod.sensitivity(current)
-        value, residual, move = cost(current)
-        damping = 1e-3
-        for _ in range(iterations):
-            improved = False
-            while damping < 1e8:
-                step = solve_for(sensitivity, residual, move, damping)
-                try:
-                    trial = _move(rod, current, sensitivity, step)
-                except EquilibriumError:
-                    damping *= 10.0
-                    continue
-                trial_value, trial_residual, trial_move = cost(trial)
-                if trial_value < value:
-                    decrease = (value - trial_value) / value
-                    current, sensitivity = trial, rod.sensitivity(trial)
-                    value, residual, move = trial_value, trial_residual, trial_move
-                    damping = max(damping / 10.0, 1e-9)
-                    improved = True
-                    break
-                damping *= 10.0
-            if (not improved or np.abs(step * scale).max() < STEP_TOLERANCE
-                    or decrease < tolerance or value <= len(wanted) * CLOSE_ENOUGH ** 2):
-                break
-        return current, sensitivity
+        Its reference, poses and nodes there, and the net directions of its poses.
 
-
-def _move(rod, equilibrium, sensitivity, step, substeps=CONTINUATION):
-    """
-    Return the equilibrium the rod reaches when its poses move by ``step`` from ``equilibrium``.
-
-    Newton starts from the equilibrium moved to first order with the poses (its sensitivity):
-    a step or two from the new equilibrium. Where the answer departs from that first-order
-    prediction by more than half the motion (and more than BRANCH_JUMP), the rod may have
-    jumped to another branch, which a cable moved continuously would not, and where Newton
-    needs more than DIRECT_NEWTON steps it is far from home: then the move is made again in
-    ``substeps`` increments, each continued from the last.
-    """
-    linear = sensitivity @ step
-    try:
-        # From a good guess Newton converges in a few steps; one that stalls is off its branch.
-        direct = rod.equilibrium(equilibrium.nodes + linear, equilibrium.poses + step,
-                                 max_iterations=DIRECT_NEWTON)
-    except EquilibriumError:
-        direct = None
-    if direct is not None:
-        departure = np.abs(direct.nodes - equilibrium.nodes - linear).max()
-        if departure <= max(0.5 * np.abs(linear).max(), BRANCH_JUMP):
-            return direct
-    current = equilibrium
-    for k in range(substeps):
-        if k:
-            sensitivity = rod.sensitivity(current)
-        increment = step / substeps
-        current = rod.equilibrium(current.nodes + sensitivity @ increment,
-                                  current.poses + increment)
-    return current
-
-
-def _seed(warm_start, num_steps, shape):
-    """
-    Return a previous plan's last ``num_steps`` shapes and poses, or None if it has none.
-
-    A replan's step 0 is the slot the grippers are heading for; its last step the previous
-    plan's last slot, so the steps line up from the end.
-    """
-    trajectory = getattr(warm_start, 'trajectory', warm_start)
-    if trajectory is None:
-        return None
-    trajectory = np.asarray(trajectory, dtype=float)
-    if trajectory.ndim != 3 or trajectory.shape[1:] != shape or len(trajectory) < num_steps:
-        return None
-    trajectory = trajectory[-num_steps:]
-    poses = np.array([ClampedRod.poses_of(step) for step in trajectory])
-    return trajectory, poses
+        None unless ``warm_start`` is this planner's last plan, with more steps than that of
+        this cable. A replan's step 0 is the slot the grippers are heading for; its last step
+        the previous plan's last slot, so the steps line up from the end.
+        """
+        last = self.last
+        if last is None or warm_start is None or warm_start is not last.result:
+            return None
+        if last.reference.shape[1:] != shape or len(last.reference) <= num_steps:
+            return None
+        return (last.reference[-num_steps:], last.poses[-num_steps:], last.nodes[-num_steps:],
+                last.directions)

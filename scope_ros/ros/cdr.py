@@ -79,7 +79,21 @@ class Writer:
         return b''.join(self._parts)
 
 
-def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations, times_ns):
+def point_dtype_with_velocities(joints):
+    """
+    Return the dtype of a point with velocities that starts 4 bytes past an 8-byte boundary.
+
+    Its count, its transforms (now 8-aligned), the velocities' count, 4 bytes of padding, the
+    velocities (J x 6 doubles), the accelerations' count and its time: 104 J + 24 bytes, so
+    the next point starts 4 past a boundary too.
+    """
+    return np.dtype([('count', '<u4'), ('transforms', '<f8', (joints, 7)),
+                     ('vcount', '<u4'), ('pad', '<u4'), ('velocities', '<f8', (joints, 6)),
+                     ('accelerations', '<u4'), ('sec', '<i4'), ('nanosec', '<u4')])
+
+
+def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations, times_ns,
+                        velocities=None):
     """
     Return a trajectory_msgs/MultiDOFJointTrajectory as CDR bytes.
 
@@ -97,8 +111,13 @@ def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations
         Their rotations as quaternions (x, y, z, w).
     times_ns : sequence of int
         Each point's time_from_start.
+    velocities : numpy.ndarray, shape (T, J, 6), optional
+        Each point's velocities (linear, then angular), as geometry_msgs/Twist.
 
     """
+    if velocities is not None:
+        return _with_velocities(stamp_ns, frame_id, joint_names, translations, rotations,
+                                times_ns, velocities)
     writer = Writer()
     writer.header(int(stamp_ns), frame_id)
     writer.uint32(len(joint_names))
@@ -128,6 +147,41 @@ def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations
     points['sec'] = times_ns[first:] // 1_000_000_000
     points['nanosec'] = times_ns[first:] % 1_000_000_000
     writer.raw(points.tobytes(), 8)
+    return writer.serialized()
+
+
+def _with_velocities(stamp_ns, frame_id, joint_names, translations, rotations, times_ns,
+                     velocities):
+    """Return :func:`multidof_trajectory`'s bytes for points that carry velocities."""
+    writer = Writer()
+    writer.header(int(stamp_ns), frame_id)
+    writer.uint32(len(joint_names))
+    for name in joint_names:
+        writer.string(name)
+    transforms = np.concatenate([translations, rotations], axis=-1)     # (T, J, 7)
+    times_ns = np.asarray(times_ns, dtype=np.int64)
+    writer.uint32(len(transforms))
+    joints = transforms.shape[1] if len(transforms) else 0
+    # Points one by one until one starts 4 bytes past an 8-byte boundary: from there every
+    # point does, and the rest are one array (point_dtype_with_velocities).
+    first = 0
+    while first < len(transforms) and writer.offset % 8 != 4:
+        writer.uint32(joints)
+        writer.float64s(transforms[first])
+        writer.uint32(joints)
+        writer.float64s(velocities[first])
+        writer.uint32(0)
+        writer.int32(times_ns[first] // 1_000_000_000)
+        writer.uint32(times_ns[first] % 1_000_000_000)
+        first += 1
+    if first < len(transforms):
+        points = np.zeros(len(transforms) - first, point_dtype_with_velocities(joints))
+        points['count'] = points['vcount'] = joints
+        points['transforms'] = transforms[first:]
+        points['velocities'] = velocities[first:]
+        points['sec'] = times_ns[first:] // 1_000_000_000
+        points['nanosec'] = times_ns[first:] % 1_000_000_000
+        writer.raw(points.tobytes(), 4)
     return writer.serialized()
 
 

@@ -10,10 +10,10 @@ import math
 
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, Vector3
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, Twist, Vector3
 from nav_msgs.msg import Path
 import numpy as np
-from scope_ros.core import shapes
+from scope_ros.core import motion, shapes
 from scope_ros.core.request import FramedShape
 from scope_ros.core.shapes import ShapeError
 from scope_ros.ros import cdr
@@ -257,7 +257,8 @@ def gripper_trajectory_bytes(trajectory, frame_id, stamp_ns, step_duration, plan
     return cdr.multidof_trajectory(stamp_ns, frame_id, [LEFT_GRIPPER, RIGHT_GRIPPER],
                                    _in_space(positions, plane_z),
                                    direction_quaternions(directions),
-                                   _times_ns(len(trajectory), step_duration))
+                                   _times_ns(len(trajectory), step_duration),
+                                   motion.gripper_velocities(trajectory, step_duration))
 
 
 def trajectory_from_msg(msg, dimension=2):
@@ -272,11 +273,15 @@ def trajectory_from_msg(msg, dimension=2):
 def gripper_trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     """Return the grippers' plan as a MultiDOFJointTrajectory: left_gripper, right_gripper."""
     positions, directions = shapes.gripper_directions(trajectory)
+    velocities = motion.gripper_velocities(trajectory, step_duration)
     msg = MultiDOFJointTrajectory(header=header, joint_names=[LEFT_GRIPPER, RIGHT_GRIPPER])
     for t in range(trajectory.shape[0]):
         msg.points.append(MultiDOFJointTrajectoryPoint(
             transforms=[_transform(positions[t, j], directions[t, j], plane_z)
                         for j in range(2)],
+            velocities=[Twist(linear=Vector3(x=v[0], y=v[1], z=v[2]),
+                              angular=Vector3(x=v[3], y=v[4], z=v[5]))
+                        for v in velocities[t].tolist()],
             time_from_start=to_duration(t * step_duration)))
     return msg
 

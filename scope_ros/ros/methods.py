@@ -32,11 +32,13 @@ class Methods:
         self.planner = Planner()
         self._physical = {}
 
-    def physical(self, subdivisions):
-        """Return the scope_physical planner whose rod has ``subdivisions`` links a segment."""
-        planner = self._physical.get(subdivisions)
+    def physical(self, settings):
+        """Return the scope_physical planner of a job's settings (its rod and limits)."""
+        key = (settings.rod_subdivisions, settings.stretch_stiffness, settings.bend_stiffness,
+               settings.max_tension, settings.min_stability)
+        planner = self._physical.get(key)
         if planner is None:
-            planner = self._physical[subdivisions] = PhysicalPlanner(self.planner, subdivisions)
+            planner = self._physical[key] = PhysicalPlanner(self.planner, *key)
         return planner
 
     def quick(self, job):
@@ -59,7 +61,7 @@ class Methods:
                    'time_limit': settings.solver_time_limit or None,
                    'warm_start': job.warm_start}
         if settings.method == 'scope_physical':
-            return self.physical(settings.rod_subdivisions).plan(
+            return self.physical(settings).plan(
                 request.start, request.target, settings.num_steps, **options)
         if settings.method == 'scope_inextensible':
             return self.planner.plan_inextensible(request.start, request.target,

@@ -14,8 +14,9 @@ PARAMETERS = (
     Spec('w_guide', 0.1, 'w2: weight of the guide term M', 0.0, 1e6),
     Spec('length_tolerance', 0.01,
          'largest difference (m) between the target length and the cable length', 0.0, 1.0),
-    Spec('guide', 'linear', 'SCOPE guide: linear (interpolation of every node) or angle '
-         '(segment angles turned from start to target)', choices=tuple(guides.GUIDES)),
+    Spec('guide', 'angle', 'SCOPE guide: angle (segment angles turned from start to target, '
+         'at their lengths: the plans that compress least and run best) or linear '
+         "(interpolation of every node, the paper's default)", choices=tuple(guides.GUIDES)),
     Spec('method', 'scope', 'planning method: scope (the convex problem), scope_inextensible '
          '(SCOPE, then convex refinements to every segment at its length), scope_physical '
          '(gripper poses whose elastic-rod equilibria follow the refined plan: the shapes the '
@@ -23,6 +24,15 @@ PARAMETERS = (
          'seconds per plan)', choices=METHODS),
     Spec('rod_subdivisions', 3, "scope_physical: links per cable segment of the planner's "
          'elastic rod (the mock gripper has its own)', 1, 10),
+    Spec('stretch_stiffness', 2e4, "scope_physical: the planner's rod in stretch, EA (N); a "
+         "real cable's is 1e4-1e5 N", 1e2, 1e9),
+    Spec('bend_stiffness', 0.0447, "scope_physical: the planner's rod in bending, EI (N m^2); "
+         "0.0447 is the energy baseline's, thin cables 1e-3 to 5e-3", 1e-6, 10.0),
+    Spec('max_tension', 5.0, 'scope_physical: largest axial force (N) a plan may put in the '
+         'cable (and on the grippers)', 0.01, 1000.0),
+    Spec('min_stability', 4.0, 'scope_physical: least stability margin of every planned '
+         "shape, in units of EI / L^3 (the rod's smallest stiffness with the clamps held); a "
+         'plan below it is published with a WARN naming the step', 0.0, 1000.0),
     Spec('reach_tolerance', 0.005, 'largest predicted distance (m, mean over nodes) between a '
          "plan's last shape and the target before the status says the target is not a resting "
          'shape of the cable (WARN)', 0.0, 1.0),

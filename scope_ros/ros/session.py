@@ -16,7 +16,7 @@ import time
 import typing
 
 import numpy as np
-from scope_ros.core import request, shapes
+from scope_ros.core import motion, request, shapes
 from scope_ros.core.request import FramedShape
 from scope_ros.core.result import PlanResult
 from scope_ros.core.shapes import ShapeError
@@ -109,20 +109,43 @@ def result_values(job, result):
 
 
 def planned_report(job, result, in_node):
-    """Return the status of a plan sent (OK, or WARN beyond the reach tolerance)."""
+    """
+    Return the status of a plan sent: OK, or WARN with what the user should know first.
+
+    WARN where the method says so (``result.warning``: a step of small stability margin), or
+    where the target is predicted further than the reach tolerance.
+    """
     level, message = Level.OK, 'planned'
-    if not result.final_error <= job.settings.reach_tolerance:      # NaN: unknown
+    if result.warning:
+        level, message = Level.WARN, f'planned: {result.warning}'
+    elif not result.final_error <= job.settings.reach_tolerance:      # NaN: unknown
         level, message = Level.WARN, (
             'planned: the target is not a resting shape of the cable; the closest reachable '
             f'one is {1e3 * result.final_error:.1f} mm away')
-    return Report(level, message, result_values(job, result) + (
+    values = result_values(job, result) + (
         ('max_length_error_m', f'{result.max_length_error:.6f}'),
         ('predicted_final_error_m', f'{result.final_error:.6f}'),
         ('node_latency_s', f'{in_node:.6f}'),
         ('smoothness', f'{result.smoothness:.6f}'),
         ('cable_length_m', f'{result.cable_length:.6f}'),
         ('num_points', result.trajectory.shape[1]),
-        ('num_steps', result.trajectory.shape[0])))
+        ('num_steps', result.trajectory.shape[0]))
+    return Report(level, message, values + motion_values(result))
+
+
+def motion_values(result):
+    """Return the grippers' motion and the plan's rod figures as status values."""
+    values = (('largest_stretch_m',
+               f'{motion.largest_stretch(result.trajectory, result.cable_length):.6f}'),)
+    if result.trajectory.shape[-1] == 2:
+        for side, gripper in zip(('left', 'right'), motion.gripper_motions(
+                result.trajectory, result.cable_length)):
+            values += ((f'{side}_path_m', f'{gripper.path_length:.6f}'),
+                       (f'{side}_largest_step_m', f'{gripper.largest_step:.6f}'))
+    if np.isfinite(result.min_stability):
+        values += (('min_stability_n_per_m', f'{result.min_stability:.4f}'),
+                   ('max_tension_n', f'{result.max_tension:.3f}'))
+    return values
 
 
 class PlanningSession:

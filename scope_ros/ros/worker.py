@@ -44,6 +44,10 @@ class Settings:
     rod_subdivisions: int
     reach_tolerance: float
     max_compression: float
+    stretch_stiffness: float
+    bend_stiffness: float
+    max_tension: float
+    min_stability: float
 
     @classmethod
     def from_values(cls, values):

@@ -32,11 +32,11 @@ demo: build
 test: build
 	$(SETUP) && $(VENV)/bin/python -m pytest test $(PYTEST_ARGS)
 
-# The numeric tests once more with numpy's and OpenBLAS's CPU dispatch pinned to the oldest
-# x86-64 kernels (no AVX2, FMA3 or AVX-512): a tolerance that holds only on one machine's
+# The numeric tests once more with numpy's, OpenBLAS's and numba's CPU dispatch pinned to the
+# oldest x86-64 kernels (no AVX2, FMA3 or AVX-512): a tolerance that holds only on one machine's
 # rounding fails here too (docs/testing.md).
 PORTABLE_CPU := NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR" \
-	OPENBLAS_CORETYPE=Sandybridge
+	OPENBLAS_CORETYPE=Sandybridge NUMBA_CPU_NAME=generic
 test-portable: build
 	$(SETUP) && $(PORTABLE_CPU) $(VENV)/bin/python -m pytest test -m numeric $(PYTEST_ARGS)
 
@@ -49,6 +49,7 @@ docs: build
 	cp output/docs-demo/demo_plan.png docs/demo_plan.png
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --scaling --output-dir docs/benchmark
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --active-cones --output-dir docs/benchmark
+	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --physical --output-dir docs/benchmark
 
 clean:
 	rm -rf build install log output .pytest_cache

@@ -160,16 +160,17 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
         for method in ('SCOPE (linear guide)', 'scope_physical (angle guide)')
         for loop in ('open', 'closed')]
     assert all(int(r['replans']) == 3 for r in loops if r['loop'] == 'closed')
-    # Executability is measured on the planar tasks: SCOPE's shapes are not the rod's, and
-    # scope_physical's are.
+    # Executability is measured on MuJoCo's cable, planar tasks: SCOPE's shapes are not a
+    # cable's, and scope_physical's are (within the millimetre, the end within 0.5 mm
+    # of its prediction).
     for r in rows[:-4]:
         executed = float(r['executed_vs_planned_mean_m'])
         if r['method'] == 'SCOPE (linear guide)':
             assert executed > 1e-3
         elif r['method'].startswith('scope_physical'):
-            assert executed < 1e-6
+            assert executed < 1e-3
             assert float(r['executed_final_mean_m']) == pytest.approx(
-                float(r['predicted_final_error_m']), abs=1e-6)
+                float(r['predicted_final_error_m']), abs=5e-4)
     assert (tmp_path / 'QSW_to_HSW.png').stat().st_size > 10_000
     assert '| QSW->HSW | SCOPE (linear guide) |' in capsys.readouterr().out
 

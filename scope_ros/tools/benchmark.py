@@ -41,6 +41,9 @@ def parse_args(argv):
     parser.add_argument('--active-cones', action='store_true',
                         help='measure only SCOPE where its cones bind: N = T = 20, 100 x 100, '
                         '200 x 100, cold and warm, beside Clarabel and plain cvxpy')
+    parser.add_argument('--physical', action='store_true',
+                        help='measure only scope_physical executed on MuJoCo: the four tasks '
+                        'and three random targets, both guides, beside the energy baseline')
     return parser.parse_args(argv)
 
 
@@ -88,6 +91,14 @@ def main(argv=None):
         from scope_ros.tools.bench import active_cones
         rows = active_cones.run(progress=progress)
         publish(args.output_dir, 'active_cones', active_cones.markdown(rows), rows, machine)
+    elif args.physical:
+        from scope_ros.tools.bench import physical
+        rows, plans = physical.run(args.num_points, args.num_steps, max(args.repeats // 2, 1))
+        for name in dict.fromkeys(name for name, _ in plans):
+            physical.figure(os.path.join(args.output_dir, 'physical_'
+                                         + name.replace('->', '_to_').replace(' ', '_')
+                                         + '.png'), name, plans)
+        publish(args.output_dir, 'physical', physical.markdown(rows), rows, machine)
     elif args.scaling_only:
         from scope_ros.tools.bench import scaling
         publish(args.output_dir, 'scaling',

@@ -4,7 +4,8 @@ The paper's comparison (``benchmark``; ``make benchmark``): every method on the 
 Runs SCOPE (both guides), its inextensible refinement, scope_physical and the energy-based
 baseline on the paper's four tasks, side by side in one process, and writes a table in the
 paper's layout with the paper's numbers beside ours, per task a figure like the paper's
-Figure 3, and the plans executed open and closed loop on the elastic rod. SCOPE is timed three
+Figure 3, the plans executed open loop on MuJoCo's cable and open and closed loop on the
+elastic rod. SCOPE is timed three
 ways: as this package plans (exact shortcuts, then the certified paths), the compiled cvxpy
 problem, and the plain way a user would write it (a cvxpy problem built anew for each call).
 Timing covers the planning call only, after a warm-up call, with time.perf_counter.
@@ -15,7 +16,7 @@ import numpy as np
 from scope_ros import baseline
 from scope_ros.core import guides, Planner, segment_length_bound, shapes
 from scope_ros.physical import PhysicalPlanner
-from scope_ros.sim import execution, tasks
+from scope_ros.sim import execution, mujoco_cable, tasks
 from scope_ros.tools.bench.timing import timed
 from scope_ros.tools.cvxpy_models import CompiledPlanner, plain_scope
 from scope_ros.tools.report import ms, progress
@@ -30,7 +31,11 @@ PAPER = {
 """The paper's Table 1 (MATLAB R2024a, CVX + SDPT3 and fmincon, i7-9700K)."""
 
 ROD_SUBDIVISIONS = 3
-"""Links per cable segment of the elastic rod that executes every plan (and scope_physical's)."""
+"""Links per cable segment of MuJoCo's cable that executes every plan, of the elastic rod of
+the closed loop, and of scope_physical's rod."""
+
+MOVE_TIME, SETTLE_TIME = 1.0, 3.0
+"""Seconds per step's move on MuJoCo, and at most to settle after it."""
 
 
 def _scope_rows(name, start, target, num_steps, repeats, w_smooth, w_guide, compiled=True):
@@ -183,10 +188,10 @@ def run_task_3d(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1)
 def _row(task, method, first, times, trajectory, target, cable_length, extra=(), start=None):
     mean, worst = shapes.shape_error(trajectory[-1], target)
     nan = float('nan')
-    executed = (execution.execute(trajectory, target, subdivisions=ROD_SUBDIVISIONS,
-                                  start=start)
-                if trajectory.shape[-1] == 2 else
-                execution.Execution(None, nan, nan, nan, nan))   # the rod is planar
+    executed = (mujoco_cable.execute(trajectory, start, target, subdivisions=ROD_SUBDIVISIONS,
+                                     move_time=MOVE_TIME, settle_time=SETTLE_TIME)
+                if trajectory.shape[-1] == 2 else                 # MuJoCo's cable is planar
+                mujoco_cable.MujocoExecution(None, nan, nan, None, nan, nan, nan))
     paper = PAPER.get(task)
     paper_time = paper_error = ''
     if paper:
@@ -228,20 +233,22 @@ def markdown(rows):
             f"| {1e3 * r['final_error_mean_m']:.2f} / {1e3 * r['final_error_max_m']:.2f} "
             f"| {r['smoothness']:.4f} | {r['paper_time_s']} | {r['paper_max_error_cm']} |")
     lines += [
-        '', "Executability: each plan's gripper poses executed open loop on the elastic rod "
-        "(cable_model: elastic_rod, the baseline's stiffnesses), node distances in mm:", '',
+        '', "Executability: each plan's gripper poses executed open loop on MuJoCo's cable "
+        "(cable_model: mujoco; planar, frictionless, inextensible, the baseline's bending "
+        f'stiffness; each step reached in {MOVE_TIME:g} s, then settled), node distances in '
+        'mm:', '',
         '| start -> target | method | executed vs planned: mean / max '
         '| executed final vs target: mean / max |', '|---|---|---|---|']
     for r in rows:
         if not np.isfinite(r['executed_vs_planned_mean_m']):
-            continue                                # 3D: the elastic rod is planar
+            continue                                # 3D: MuJoCo's cable here is planar
         lines.append(
             f"| {r['task']} | {r['method']} "
             f"| {1e3 * r['executed_vs_planned_mean_m']:.1f} / "
             f"{1e3 * r['executed_vs_planned_max_m']:.1f} "
             f"| {1e3 * r['executed_final_mean_m']:.1f} / {1e3 * r['executed_final_max_m']:.1f} |")
     lines += [
-        '', 'scope_physical beside SCOPE and the baseline, same run (executed on the rod at '
+        '', 'scope_physical beside SCOPE and the baseline, same run (executed on MuJoCo at '
         f'{ROD_SUBDIVISIONS} links per segment):', '',
         '| start -> target | method | plan, warm median (ms) | x faster than energy '
         '| executed vs planned, mean (mm) | executed final vs target, mean (mm) |',
@@ -277,8 +284,8 @@ def task_figure(path, name, plans):
     Write a figure like the paper's Figure 3, and the shapes the rod took.
 
     Left: SCOPE (linear guide) solid green, the baseline dashed. Middle: SCOPE (angle guide)
-    planned, green, and what the elastic rod did under its poses, dashed black. Right:
-    scope_physical planned, green, and executed on the rod, dashed black.
+    planned, green, and what MuJoCo's cable did under its poses, dashed black. Right:
+    scope_physical planned, green, and executed on MuJoCo, dashed black.
     """
     from scope_ros.tools import figures
     fig, axes = figures.plt.subplots(1, 3, figsize=(17.0, 4.5), dpi=110)
@@ -288,7 +295,7 @@ def task_figure(path, name, plans):
                       title=f'{name}: SCOPE (linear guide) and energy-based')
     for ax, key, title in ((axes[1], 'scope_angle', 'SCOPE (angle guide)'),
                            (axes[2], 'physical', 'scope_physical')):
-        figures.plot_plan(ax, plans[f'{key}_executed'], label='executed on the rod',
+        figures.plot_plan(ax, plans[f'{key}_executed'], label='executed on MuJoCo',
                           linestyle='--', ends=False, color='black')
         figures.plot_plan(ax, plans[key], title=f'{name}: {title}, planned and executed',
                           label=f'{title}, planned')

@@ -94,6 +94,10 @@ def test_a_straight_start_compressed_towards_an_s_keeps_to_its_planned_side(guid
     assert run.planned_max <= 5e-3
 
 
+NO_TURNING_POINT = ('QSW->HSW', 'U->QSW', 'QSW->L')
+"""Tasks that start bent and end within max_tension's reach: nothing to turn back from."""
+
+
 @pytest.mark.parametrize('name', [case[0] for case in CASES])
 @pytest.mark.parametrize('guide', ('angle', 'linear'))
 def test_the_grippers_move_smoothly_and_the_cable_is_not_stretched(name, guide, plans):
@@ -107,6 +111,12 @@ def test_the_grippers_move_smoothly_and_the_cable_is_not_stretched(name, guide, 
         # No wiggle: at most one turning point of each (a symmetric start needs its wrists
         # turned towards the side the cable is to buckle to, then on to the target's yaw).
         assert gripper.position_reversals <= 1 and gripper.yaw_reversals <= 1, gripper
+        if name in NO_TURNING_POINT:
+            assert gripper.position_reversals == 0 and gripper.yaw_reversals == 0, gripper
+    # Every step keeps its stability margin (within the search's tolerance of its penalty).
+    planner = PhysicalPlanner()
+    scale = planner.scale(planner.rod(len(start), shapes.length(start)))        # EI / L^3
+    assert result.min_stability >= 0.9 * physical_planner.MIN_STABILITY * scale
     # No planned shape longer than the cable by more than half a millimetre, no link pulled
     # harder than max_tension (within the search's tolerance of its penalty).
     assert motion.largest_stretch(result.trajectory, shapes.length(start)) <= 5e-4

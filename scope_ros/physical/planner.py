@@ -10,8 +10,9 @@ held at two poses settles into the equilibrium those poses and its history allow
 of every step are chosen together (:mod:`scope_ros.physical.poses`): the rod's equilibria as
 close as they come to SCOPE's shapes along the way and to the target at the end, the poses
 moving smoothly, no link pulled beyond ``max_tension``. Then every step is checked: its stability
-margin (the rod's stiffness against its softest motion, clamps held) and the way between it and
-the next (the equilibrium half-way, reached from both sides, so that no fold lies between).
+margin (the rod's stiffness against its softest motion, clamps held) and the way to it (the
+cable followed along the poses in small increments, as a moved cable goes, must come to every
+planned equilibrium: no fold and no snap lies between).
 A plan through a fold is refused; one whose margin stays below ``min_stability`` is planned with
 the step named (docs/planning-methods.md).
 """

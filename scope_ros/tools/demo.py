@@ -64,11 +64,14 @@ class Monitor(Node):
         previous = self.shapes[-1][1] if self.shapes else None
         self.shapes.append((stamp, shape))
         self.seen_shape.set()
-        # Settled: the grippers are at the plan's last poses and the cable is at rest (two
-        # equal shapes in a row).
+        # Settled: the grippers are at the plan's last poses and the cable is at rest. A
+        # MuJoCo cable's ends are held by stiff constraints (within about 1e-5 m) and it comes
+        # to rest asymptotically: ends within REST_ENDS, and no node moving more than
+        # REST_MOTION between two shapes (the quasi-static models publish equal ones).
         if (self.plan is not None and stamp > self.plan_end_ns
-                and np.allclose(shape[[0, -1]], self.plan[-1][[0, -1]], rtol=0, atol=1e-9)
-                and previous is not None and np.array_equal(previous, shape)):
+                and np.allclose(shape[[0, -1]], self.plan[-1][[0, -1]], rtol=0, atol=REST_ENDS)
+                and previous is not None
+                and np.abs(previous - shape).max() <= REST_MOTION):
             self.settled.set()
 
     def _on_plan(self, msg):
@@ -99,6 +102,13 @@ class Monitor(Node):
             out.append(before[-1] if before else self.shapes[0][1])
         out[-1] = self.shape                # the last step: where the cable came to rest
         return np.array(out)
+
+
+REST_ENDS = 1e-4
+"""How close (m) the cable's ends must be to the plan's last ones for it to count as there."""
+
+REST_MOTION = 1e-6
+"""Largest node motion (m) between two published shapes of a cable at rest."""
 
 
 def parse_args(argv):

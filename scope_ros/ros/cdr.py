@@ -118,14 +118,8 @@ def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations
     if velocities is not None:
         return _with_velocities(stamp_ns, frame_id, joint_names, translations, rotations,
                                 times_ns, velocities)
-    writer = Writer()
-    writer.header(int(stamp_ns), frame_id)
-    writer.uint32(len(joint_names))
-    for name in joint_names:
-        writer.string(name)
-    transforms = np.concatenate([translations, rotations], axis=-1)     # (T, J, 7)
-    times_ns = np.asarray(times_ns, dtype=np.int64)
-    writer.uint32(len(transforms))
+    writer, transforms, times_ns = _trajectory_head(stamp_ns, frame_id, joint_names,
+                                                    translations, rotations, times_ns)
     if len(transforms) == 0:
         return writer.serialized()
     joints = transforms.shape[1]
@@ -150,17 +144,23 @@ def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations
     return writer.serialized()
 
 
-def _with_velocities(stamp_ns, frame_id, joint_names, translations, rotations, times_ns,
-                     velocities):
-    """Return :func:`multidof_trajectory`'s bytes for points that carry velocities."""
+def _trajectory_head(stamp_ns, frame_id, joint_names, translations, rotations, times_ns):
+    """Start a trajectory's bytes: header, joint names, the points' count; and its arrays."""
     writer = Writer()
     writer.header(int(stamp_ns), frame_id)
     writer.uint32(len(joint_names))
     for name in joint_names:
         writer.string(name)
     transforms = np.concatenate([translations, rotations], axis=-1)     # (T, J, 7)
-    times_ns = np.asarray(times_ns, dtype=np.int64)
     writer.uint32(len(transforms))
+    return writer, transforms, np.asarray(times_ns, dtype=np.int64)
+
+
+def _with_velocities(stamp_ns, frame_id, joint_names, translations, rotations, times_ns,
+                     velocities):
+    """Return :func:`multidof_trajectory`'s bytes for points that carry velocities."""
+    writer, transforms, times_ns = _trajectory_head(stamp_ns, frame_id, joint_names,
+                                                    translations, rotations, times_ns)
     joints = transforms.shape[1] if len(transforms) else 0
     # Points one by one until one starts 4 bytes past an 8-byte boundary: from there every
     # point does, and the rest are one array (point_dtype_with_velocities).

@@ -230,3 +230,49 @@ def test_the_tracker_noise_is_as_set_and_seeded():
     # standard errors, 1 / sqrt(2 x 2000) = 1.6 %).
     assert errors.std() == pytest.approx(1e-3, rel=0.065)
     assert abs(errors.mean()) < 1e-4
+
+
+def test_on_a_table_the_planner_servoes_the_cable_to_a_target_open_loop_misses(ros):
+    # A soft cable (EI 22 times below the planner's rod) on a table with friction, observed
+    # with 0.3 mm of tracker noise: the plan run open loop ends 2 mm off; the planner then
+    # corrects the final poses from what it observes and reports the outcome once.
+    from diagnostic_msgs.msg import DiagnosticArray
+    from helpers import Collector, status_values
+    from scope_ros.ros import interface
+    # The grippers move on continuously (max_speed just above what the steps need): jerked
+    # from waypoint to waypoint, a cable on a table is held in the middle by friction and
+    # buckles into the wrong mode (a W, 36 mm off), which servoing alone does not undo.
+    planner = make_planner(ros, step_duration=0.5, method='scope_physical', guide='angle',
+                           servo_time_limit=40.0)
+    mock = ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
+        Parameter('cable_model', value='mujoco'), Parameter('table', value=True),
+        Parameter('friction', value=0.5), Parameter('bend_stiffness', value=0.002),
+        Parameter('linear_density', value=0.05), Parameter('initial_shape', value='QSW'),
+        Parameter('shape_noise', value=3e-4), Parameter('noise_seed', value=1),
+        Parameter('publish_rate', value=30.0), Parameter('max_speed', value=0.03)]))
+    loop = Loop(ros, 'servo_loop_test')
+    outcomes = Collector()
+    loop.node.create_subscription(
+        DiagnosticArray, interface.DIAGNOSTICS,
+        lambda msg: [outcomes(s) for s in msg.status if s.name == interface.OUTCOME_STATUS],
+        interface.REQUESTS)
+    _, target = tasks.task('QSW->HSW')
+    assert loop.current.wait_for()
+    loop.send(planner, target)
+    assert outcomes.wait_for(timeout=120.0), 'no outcome status'
+    outcome = outcomes.messages[0]
+    values = status_values(outcome)
+    print(f'servo on the table: {outcome.message} ({values["corrections"]} corrections, '
+          f'{values["servo_time_s"]} s)')
+    # Open loop missed (servoing starts only where the settled cable is beyond
+    # servo_tolerance), corrections went out after the plan, and the cable ended nearer the
+    # target as observed (filtered), and truly (the simulated cable, without the noise).
+    open_loop = float(values['open_loop_error_m'])
+    final = float(values['observed_final_error_m'])
+    true = shapes.shape_error(mock.sim.model.shape, target)[0]
+    print(f'open loop {1e3 * open_loop:.2f} mm, servoed {1e3 * final:.2f} mm observed, '
+          f'{1e3 * true:.2f} mm true')
+    assert open_loop > 1e-3 and int(values['corrections']) > 0
+    assert values['outcome'] in ('reached', 'closest')
+    assert final < open_loop and true < open_loop
+    assert len(outcomes.messages) == 1

@@ -46,6 +46,10 @@ PLAN_STATUS = f'{PLANNER_NODE}: plan'
 STATE_STATUS = f'{PLANNER_NODE}: state'
 """Name of the planner's 1 Hz state status."""
 
+OUTCOME_STATUS = f'{PLANNER_NODE}: outcome'
+"""One status per target once its plan has run and the cable settled: reached, closest or
+gave up, with the observed final error."""
+
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

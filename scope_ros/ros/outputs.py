@@ -5,6 +5,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+import numpy as np
 from scope_ros.ros import interface, messages
 from scope_ros.ros.interface import LATCHED, RELIABLE
 from scope_ros.ros.session import Level
@@ -63,12 +64,23 @@ class PlannerOutputs:
     def waypoint(self, stream, waypoint):
         """Publish one step's waypoints of a stream, stamped with the time they are due."""
         # A follower tells which planned step a waypoint belongs to by its stamp.
-        header = Header(frame_id=stream.job.frame_id,
-                        stamp=messages.time_from_nanoseconds(waypoint.due_ns))
+        self._pair(stream.job, waypoint.due_ns, waypoint.positions, waypoint.directions)
+
+    def poses(self, job, stamp_ns, poses):
+        """Publish a correction after a plan: the grippers' x, y and yaw, left then right."""
+        poses = np.asarray(poses, dtype=float).reshape(2, 3)
+        d = job.request.target.shape[1]
+        positions = np.zeros((2, d))
+        positions[:, :2] = poses[:, :2]
+        directions = np.zeros((2, d))
+        directions[:, 0], directions[:, 1] = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        self._pair(job, stamp_ns, positions, directions)
+
+    def _pair(self, job, stamp_ns, positions, directions):
+        header = Header(frame_id=job.frame_id, stamp=messages.time_from_nanoseconds(stamp_ns))
         for j, publisher in enumerate(self.waypoints):
-            publisher.publish(messages.waypoint_msg(
-                waypoint.positions[j], waypoint.directions[j], header,
-                stream.job.request.plane_z))
+            publisher.publish(messages.waypoint_msg(positions[j], directions[j], header,
+                                                    job.request.plane_z))
 
     def status(self, name, report):
         """Publish a session's :class:`~scope_ros.ros.session.Report` on /diagnostics."""

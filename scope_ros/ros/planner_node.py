@@ -28,7 +28,8 @@ from scope_ros.ros.methods import Methods
 from scope_ros.ros.outputs import PlannerOutputs
 from scope_ros.ros.parameters import declare
 from scope_ros.ros.planner_parameters import PARAMETERS
-from scope_ros.ros.session import Level, planned_report, PlanningSession, Report
+from scope_ros.ros.session import (ending_report, Level, planned_report, PlanningSession,
+                                   Report)
 from scope_ros.ros.worker import PlanWorker
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
@@ -37,6 +38,10 @@ NODE_NAME = interface.PLANNER_NODE
 
 SHUTDOWN_WAIT = 1.0
 """Seconds the node waits for a solve in progress when it is shut down."""
+
+ENDING_PERIOD = 0.02
+"""Seconds between looks at the latest current shape once a plan has gone out (a tracker's
+rate is 10-60 Hz)."""
 
 
 def decode(observation):
@@ -81,6 +86,7 @@ class PlannerNode(Node):
         self.solver = solver or Methods()
         self.session = PlanningSession(decode)
         self._stream_timers = []
+        self._ending_timer = None
         group = self._plan_group = MutuallyExclusiveCallbackGroup()
         self.outputs = PlannerOutputs(self)
         # Best effort accepts both reliable and best-effort publishers (e.g. a perception
@@ -212,6 +218,7 @@ class PlannerNode(Node):
             self._report(job.request_id, refusal)
             return
         self._stop_stream()
+        self._stop_ending()
         self.session.accept(result)
         stamp_ns = self._now_ns()
         in_node = self.outputs.plan(result, job, stamp_ns) - job.received_at
@@ -247,6 +254,14 @@ class PlannerNode(Node):
 
     def _on_cancel(self, request, response):
         stream = self._stop_stream()
+        ending = self._stop_ending() if stream is None else None
+        if ending is not None:
+            response.success = True
+            response.message = (f'cancelled: servoing of target {ending.job.request_id} '
+                                f'stopped after {ending.end.corrections} corrections')
+            self._report(ending.job.request_id, Report(Level.WARN, response.message),
+                         interface.OUTCOME_STATUS)
+            return response
         if stream is None:
             response.success, response.message = False, 'nothing to cancel: no plan is streaming'
             return response
@@ -269,6 +284,33 @@ class PlannerNode(Node):
         self.outputs.waypoint(stream, stream.take())
         if stream.done:
             self._stop_stream()
+            # The plan has gone out: judge where the cable comes to rest, and servo it.
+            self.session.end_plan(stream, self._now_ns())
+            self._ending_timer = self.create_timer(
+                ENDING_PERIOD, self._end_plan, callback_group=self._plan_group)
+
+    def _end_plan(self):
+        ending = self.session.ending
+        try:
+            step = self.session.ending_step()
+        except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
+            self.get_logger().warning(f'servoing: {error}', throttle_duration_sec=1.0)
+            return
+        if ending is None or step is None:
+            return
+        if step.poses is not None:
+            self.outputs.poses(ending.job, self._now_ns(), step.poses)
+        if step.outcome is not None:
+            self._stop_ending()
+            self._report(ending.job.request_id, ending_report(ending, step),
+                         interface.OUTCOME_STATUS)
+
+    def _stop_ending(self):
+        if self._ending_timer is not None:
+            self._ending_timer.cancel()
+            self.destroy_timer(self._ending_timer)
+            self._ending_timer = None
+        return self.session.stop_ending()
 
     # --- status --------------------------------------------------------------------------------
 
@@ -277,7 +319,7 @@ class PlannerNode(Node):
             Level.WARN, f'superseded: target {job.request_id} was replaced by a newer target '
             'before its plan was published'))
 
-    def _report(self, request_id, report):
+    def _report(self, request_id, report, name=interface.PLAN_STATUS):
         text = f'target {request_id}: {report.message} ' + ' '.join(
             f'{k}={v}' for k, v in report.values)
         # rclpy refuses a logging call site that changes severity: one call per severity.
@@ -287,7 +329,7 @@ class PlannerNode(Node):
             self.get_logger().warning(text)
         else:
             self.get_logger().error(text)
-        self.outputs.status(interface.PLAN_STATUS, Report(
+        self.outputs.status(name, Report(
             report.level, report.message, (('request', request_id),) + tuple(report.values)))
 
     def _report_state(self):

@@ -52,4 +52,11 @@ PARAMETERS = (
     Spec('replan_rate', 0.0, 'closed loop: while a plan streams, replan from the latest '
          'current_shape to its target over the remaining steps this often (Hz); 0 = off',
          0.0, 100.0),
+    Spec('servo', True, 'scope_physical: after the last waypoint, correct the final gripper '
+         'poses from the observed current_shape until it is within servo_tolerance of the '
+         'target or stops improving (false: only judge where the cable came to rest)'),
+    Spec('servo_tolerance', 0.001, 'mean node distance (m) to the target that counts as '
+         'reached, once the observed cable has settled', 1e-5, 0.1),
+    Spec('servo_time_limit', 30.0, 'seconds after the last waypoint within which the cable '
+         'must settle and servoing end', 0.1, 600.0),
 )

@@ -20,6 +20,8 @@ from scope_ros.core import motion, request, shapes
 from scope_ros.core.request import FramedShape
 from scope_ros.core.result import PlanResult
 from scope_ros.core.shapes import ShapeError
+from scope_ros.physical.servo import EndOfPlan, Outcome, ServoSettings
+from scope_ros.rod.clamped import ClampedRod
 from scope_ros.ros.methods import PLANAR_METHODS
 from scope_ros.ros.worker import Job, Replan, Settings, Stream
 
@@ -148,6 +150,51 @@ def motion_values(result):
     return values
 
 
+@dataclasses.dataclass
+class Ending:
+    """
+    A plan whose waypoints have all gone out: its cable judged, and servoed, until it ends.
+
+    Attributes
+    ----------
+    job : Job
+        The plan's job.
+    end : scope_ros.physical.servo.EndOfPlan
+        What judges and corrects it.
+    predicted : float
+        The plan's predicted final error (m; nan where the method predicts none).
+    seen_ns : int
+        The receipt time of the last current shape it took.
+
+    """
+
+    job: Job
+    end: EndOfPlan
+    predicted: float
+    seen_ns: int
+
+
+def ending_report(ending, step):
+    """Return the final status of a target: reached, closest or gave up, with its figures."""
+    levels = {Outcome.REACHED: Level.OK, Outcome.CLOSEST: Level.WARN,
+              Outcome.GAVE_UP: Level.WARN}
+    tolerance = ending.end.settings.tolerance
+    observed = f'{1e3 * step.error:.2f} mm' if np.isfinite(step.error) else 'unknown'
+    words = {Outcome.REACHED: f'the cable is {observed} from the target (mean), within '
+                              f'servo_tolerance {1e3 * tolerance:.2f} mm',
+             Outcome.CLOSEST: f'the cable stopped {observed} from the target (mean), above '
+                              f'servo_tolerance {1e3 * tolerance:.2f} mm: the closest reached',
+             Outcome.GAVE_UP: f'no result within servo_time_limit '
+                              f'{ending.end.settings.time_limit:.1f} s (best {observed})'}
+    return Report(levels[step.outcome], f'{step.outcome.value}: {words[step.outcome]}', (
+        ('outcome', step.outcome.value),
+        ('observed_final_error_m', f'{step.error:.6f}'),
+        ('open_loop_error_m', f'{ending.end.first_error:.6f}'),
+        ('predicted_final_error_m', f'{ending.predicted:.6f}'),
+        ('corrections', str(step.corrections)),
+        ('servo_time_s', f'{step.elapsed:.3f}')))
+
+
 class PlanningSession:
     """
     The planner's state and decisions, request by request (no ROS).
@@ -179,6 +226,7 @@ class PlanningSession:
         self._kept_length = None
         self.plan: typing.Optional[PlanResult] = None
         self.stream: typing.Optional[Stream] = None
+        self.ending: typing.Optional[Ending] = None
         self.requests = self.plans = self.replans = 0
         self.replan_latency = None
         self._generation = 0
@@ -308,6 +356,52 @@ class PlanningSession:
         """Stop the stream; return the one that was going out, or None."""
         stream, self.stream = self.stream, None
         return stream
+
+    def end_plan(self, stream, now_ns):
+        """
+        Start judging the plan whose last waypoint just went out (servoing it if allowed).
+
+        ``scope_physical`` plans are servoed with the planner's rod when ``servo`` is on; other
+        methods (and servo off) only wait for the cable to settle and judge it.
+        """
+        job, settings = stream.job, stream.job.settings
+        target = job.request.target[:, :2]
+        rod = None
+        if settings.servo and settings.method == 'scope_physical':
+            rod = ClampedRod(len(target), job.request.cable_length, settings.rod_subdivisions,
+                             stretch_stiffness=settings.stretch_stiffness,
+                             bend_stiffness=settings.bend_stiffness)
+        yaws = np.arctan2(stream.directions[-1][:, 1], stream.directions[-1][:, 0])
+        poses = np.concatenate([stream.positions[-1][0, :2], [yaws[0]],
+                                stream.positions[-1][1, :2], [yaws[1]]])
+        servo = ServoSettings(tolerance=settings.servo_tolerance,
+                              time_limit=settings.servo_time_limit)
+        predicted = float(self.plan.final_error) if self.plan is not None else np.nan
+        current = self.current
+        self.ending = Ending(job, EndOfPlan(target, poses, now_ns * 1e-9, rod, servo),
+                             predicted, -1 if current is None else current.received_ns)
+        return self.ending
+
+    def ending_step(self):
+        """
+        Feed the ending the latest current shape if it is new; return its Step, or None.
+
+        None when nothing ends or no new shape has come.
+        """
+        ending, current = self.ending, self.current
+        if ending is None or current is None or current.received_ns <= ending.seen_ns:
+            return None
+        ending.seen_ns = current.received_ns
+        points = self.current_shape().points[:, :2]
+        nodes = len(ending.end.target)
+        if len(points) != nodes:
+            points = shapes.resample(points, nodes)
+        return ending.end.observe(current.received_ns * 1e-9, points)
+
+    def stop_ending(self):
+        """Stop judging and servoing; return the ending that was running, or None."""
+        ending, self.ending = self.ending, None
+        return ending
 
     def cancel_message(self, stream):
         """Return what a cancel of ``stream`` says."""

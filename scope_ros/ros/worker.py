@@ -48,6 +48,9 @@ class Settings:
     bend_stiffness: float
     max_tension: float
     min_stability: float
+    servo: bool = True
+    servo_tolerance: float = 1e-3
+    servo_time_limit: float = 30.0
 
     @classmethod
     def from_values(cls, values):

@@ -123,6 +123,9 @@ class MockGripper:
             return -1
         k = int(np.argmin(np.abs(self._due - stamp_ns)))
         tolerance = 0.5 * (np.min(np.diff(self._due)) if len(self._due) > 1 else 1)
+        if stamp_ns > int(self._due[-1]) + tolerance:
+            # After the plan's last step: a correction of its final poses (shape servoing).
+            return len(self._due) - 1
         return k if abs(int(self._due[k]) - stamp_ns) <= tolerance else None
 
     def _take_waypoints(self, side):

@@ -232,30 +232,55 @@ def test_the_tracker_noise_is_as_set_and_seeded():
     assert abs(errors.mean()) < 1e-4
 
 
-def test_on_a_table_the_planner_servoes_the_cable_to_a_target_open_loop_misses(ros):
-    # A soft cable (EI 22 times below the planner's rod) on a table with friction, observed
-    # with 0.3 mm of tracker noise: the plan run open loop ends 2 mm off; the planner then
-    # corrects the final poses from what it observes and reports the outcome once.
+def table_loop(ros, name, step_duration, max_speed):
+    """Start a planner and the MuJoCo mock on a table (soft cable, friction, tracker noise)."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from helpers import Collector, status_values
+    from helpers import Collector
     from scope_ros.ros import interface
-    # The grippers move on continuously (max_speed just above what the steps need): jerked
-    # from waypoint to waypoint, a cable on a table is held in the middle by friction and
-    # buckles into the wrong mode (a W, 36 mm off), which servoing alone does not undo.
-    planner = make_planner(ros, step_duration=0.5, method='scope_physical', guide='angle',
-                           servo_time_limit=40.0)
+    planner = make_planner(ros, step_duration=step_duration, method='scope_physical',
+                           guide='angle', servo_time_limit=40.0)
     mock = ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
         Parameter('cable_model', value='mujoco'), Parameter('table', value=True),
         Parameter('friction', value=0.5), Parameter('bend_stiffness', value=0.002),
         Parameter('linear_density', value=0.05), Parameter('initial_shape', value='QSW'),
         Parameter('shape_noise', value=3e-4), Parameter('noise_seed', value=1),
-        Parameter('publish_rate', value=30.0), Parameter('max_speed', value=0.03)]))
-    loop = Loop(ros, 'servo_loop_test')
+        Parameter('publish_rate', value=30.0), Parameter('max_speed', value=max_speed)]))
+    loop = Loop(ros, name)
     outcomes = Collector()
     loop.node.create_subscription(
         DiagnosticArray, interface.DIAGNOSTICS,
         lambda msg: [outcomes(s) for s in msg.status if s.name == interface.OUTCOME_STATUS],
         interface.REQUESTS)
+    return planner, mock, loop, outcomes
+
+
+def test_a_cable_that_buckled_into_the_wrong_mode_is_planned_out_of_it(ros):
+    # Jerked from waypoint to waypoint (1 m/s, 0.2 s steps), the cable on the table is held in
+    # the middle by friction and buckles into a W, some 35 mm from the target: not an error to
+    # correct. The planner sees it rest far beyond its prediction, plans again from the W to the
+    # same target, runs that plan, then servoes.
+    from helpers import status_values
+    planner, mock, loop, outcomes = table_loop(ros, 'recovery_loop_test', 0.2, 1.0)
+    _, target = tasks.task('QSW->HSW')
+    assert loop.current.wait_for()
+    loop.send(planner, target)
+    assert outcomes.wait_for(timeout=150.0), 'no outcome status'
+    values = status_values(outcomes.messages[0])
+    true = shapes.shape_error(mock.sim.model.shape, target)[0]
+    print(f'wrong mode: {outcomes.messages[0].message}; plans {planner.plans}; true '
+          f'{1e3 * true:.2f} mm')
+    assert planner.plans == 2                                  # the plan, and one from the W
+    assert float(values['observed_final_error_m']) <= 5e-3 and true <= 5e-3
+
+
+def test_on_a_table_the_planner_servoes_the_cable_to_a_target_open_loop_misses(ros):
+    # A soft cable (EI 22 times below the planner's rod) on a table with friction, observed
+    # with 0.3 mm of tracker noise: the plan run open loop ends 2 mm off; the planner then
+    # corrects the final poses from what it observes and reports the outcome once.
+    # The grippers move on continuously (max_speed just above what the steps need): jerked
+    # from waypoint to waypoint, the cable buckles into the wrong mode (the test above).
+    from helpers import status_values
+    planner, mock, loop, outcomes = table_loop(ros, 'servo_loop_test', 0.5, 0.03)
     _, target = tasks.task('QSW->HSW')
     assert loop.current.wait_for()
     loop.send(planner, target)

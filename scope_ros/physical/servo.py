@@ -327,6 +327,9 @@ class Step:
         Corrections sent.
     elapsed : float
         Seconds since the plan's last waypoint.
+    replan : bool
+        The cable left the plan (it rests farther from the target than predicted by more than
+        ``deviation``): plan again from where it is instead of correcting it.
 
     """
 
@@ -335,6 +338,7 @@ class Step:
     error: float = np.nan
     corrections: int = 0
     elapsed: float = 0.0
+    replan: bool = False
 
 
 class EndOfPlan:
@@ -353,11 +357,17 @@ class EndOfPlan:
         The planner's rod; None judges the outcome without correcting it.
     settings : ServoSettings, optional
         Tolerance and limits; ``time_limit`` also bounds the wait for the cable to settle.
+    predicted, deviation : float, optional
+        The plan's predicted final error and how much farther (m) the settled cable may be
+        before it counts as having left the plan (servoing only; inf: never).
 
     """
 
-    def __init__(self, target, poses, began, rod=None, settings=None):
+    def __init__(self, target, poses, began, rod=None, settings=None, predicted=np.nan,
+                 deviation=np.inf):
         self.settings = settings or ServoSettings()
+        self.predicted = float(predicted)
+        self.deviation = float(deviation)
         self.target = np.asarray(target, dtype=float)
         self.poses = np.asarray(poses, dtype=float)
         self.began = float(began)
@@ -383,6 +393,12 @@ class EndOfPlan:
             outcome = Outcome.REACHED if error <= self.settings.tolerance else Outcome.CLOSEST
             return Step(outcome=outcome, error=error, elapsed=elapsed)
         if not self.judged:
+            error = shapes.shape_error(filtered, self.target)[0]
+            if np.isfinite(self.predicted) and error > self.predicted + self.deviation:
+                # Not an error to correct but a cable in another shape than planned (a
+                # buckle into the wrong mode): the model plans its way out from there.
+                self.first_error = error
+                return Step(error=error, elapsed=elapsed, replan=True)
             self.judged = True
             command = self.servo.start(self.poses, filtered, now, resolution)
             self.first_error = command.error

@@ -214,6 +214,11 @@ class PlannerNode(Node):
 
     def _on_planned(self, job, result):
         refusal = self.session.refusal(job, result)
+        if refusal is not None and job.recovery:
+            self._report(job.request_id, Report(
+                Level.WARN, f'gave up: the cable left its plan, and the plan from where it is '
+                f'failed: {refusal.message}'), interface.OUTCOME_STATUS)
+            return
         if refusal is not None:
             self._report(job.request_id, refusal)
             return
@@ -231,7 +236,12 @@ class PlannerNode(Node):
             if rate > 0.0:
                 self._stream_timers.append(self.create_timer(
                     1.0 / rate, self._replan, callback_group=self._plan_group))
-        self._report(job.request_id, planned_report(job, result, in_node))
+        report = planned_report(job, result, in_node)
+        if job.recovery:
+            # The target has its plan status already; its outcome comes after this plan.
+            self.get_logger().info(f'target {job.request_id}: planned again: {report.message}')
+        else:
+            self._report(job.request_id, report)
 
     def _on_replanned(self, job, result):
         use = self.session.accept_replan(job, result)
@@ -297,6 +307,23 @@ class PlannerNode(Node):
             self.get_logger().warning(f'servoing: {error}', throttle_duration_sec=1.0)
             return
         if ending is None or step is None:
+            return
+        if step.replan:
+            self._stop_ending()
+            try:
+                job = self.session.recovery_job(ending)
+            except ValueError as error:
+                self._report(ending.job.request_id, Report(
+                    Level.WARN, f'gave up: the cable left its plan and cannot be planned from: '
+                    f'{error}'), interface.OUTCOME_STATUS)
+                return
+            self.get_logger().warning(
+                f'target {job.request_id}: the cable came to rest {1e3 * step.error:.1f} mm '
+                f'from the target, predicted {1e3 * ending.predicted:.1f} mm: it left the plan '
+                '(another buckling mode?); planning again from where it is')
+            replaced = self.worker.submit(job)
+            if replaced is not None:
+                self._report_superseded(replaced)
             return
         if step.poses is not None:
             self.outputs.poses(ending.job, self._now_ns(), step.poses)

@@ -25,6 +25,9 @@ from scope_ros.rod.clamped import ClampedRod
 from scope_ros.ros.methods import PLANAR_METHODS
 from scope_ros.ros.worker import Job, Replan, Settings, Stream
 
+RECOVERIES = 1
+"""How often a target is planned again from a cable that came to rest off its plan."""
+
 WARM_DISTANCE = 0.1
 """A target whose nodes are on average within this fraction of L of the last plan's target is
 planned from that plan's active cones and multipliers (``warm_start``)."""
@@ -377,10 +380,35 @@ class PlanningSession:
         servo = ServoSettings(tolerance=settings.servo_tolerance,
                               time_limit=settings.servo_time_limit)
         predicted = float(self.plan.final_error) if self.plan is not None else np.nan
+        # Once planned again from where it rested, a cable is servoed from there, whatever.
+        deviation = (settings.recovery_deviation if rod is not None and job.recovery < RECOVERIES
+                     else np.inf)
         current = self.current
-        self.ending = Ending(job, EndOfPlan(target, poses, now_ns * 1e-9, rod, servo),
+        self.ending = Ending(job, EndOfPlan(target, poses, now_ns * 1e-9, rod, servo, predicted,
+                                            deviation),
                              predicted, -1 if current is None else current.received_ns)
         return self.ending
+
+    def recovery_job(self, ending):
+        """
+        Return the job that plans an ended plan's target again from the current shape.
+
+        For a cable that came to rest off its plan (another buckling mode): its shape is the
+        start the model plans its way out of. Raises ShapeError if it cannot be planned from.
+        """
+        active = ending.job
+        prepared = active.request
+        target = prepared.target
+        if target.shape[1] == 2:
+            target = np.column_stack([target, np.full(len(target), prepared.plane_z)])
+        shape = self.current_shape(remember=True)
+        again = request.prepare(
+            shape.points, target, len(prepared.target), active.settings.length_tolerance,
+            active.settings.planar_tolerance, shape.frame_id, active.frame_id,
+            prepared.target.shape[1], cable_length=prepared.cable_length)
+        return dataclasses.replace(active, request=again, warm_start=None,
+                                   received_at=time.perf_counter(),
+                                   recovery=active.recovery + 1)
 
     def ending_step(self):
         """

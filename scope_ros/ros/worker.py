@@ -51,6 +51,7 @@ class Settings:
     servo: bool = True
     servo_tolerance: float = 1e-3
     servo_time_limit: float = 30.0
+    recovery_deviation: float = 0.005
 
     @classmethod
     def from_values(cls, values):
@@ -98,6 +99,9 @@ class Job:
     warm_start: typing.Optional[PlanResult] = None
     received_at: float = 0.0
     """time.perf_counter() when its request arrived (for the node's latency)."""
+    recovery: int = 0
+    """For a plan from where the cable came to rest off its plan: the how-manieth (no status of
+    its own: the target's outcome tells)."""
 
     @property
     def is_replan(self):

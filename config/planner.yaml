@@ -26,3 +26,4 @@ scope_planner:
     servo_tolerance: 0.001  # m: mean node distance to the target that counts as reached
     servo_time_limit: 30.0  # s after the last waypoint to settle and servo
     recovery_deviation: 0.005  # m: settled this much beyond the prediction: plan again from there
+    plan_deviation: 0.025   # m: this far from the plan while it runs: stop, plan again from there

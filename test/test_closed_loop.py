@@ -232,13 +232,13 @@ def test_the_tracker_noise_is_as_set_and_seeded():
     assert abs(errors.mean()) < 1e-4
 
 
-def table_loop(ros, name, step_duration, max_speed):
+def table_loop(ros, name, step_duration, max_speed, **planner_parameters):
     """Start a planner and the MuJoCo mock on a table (soft cable, friction, tracker noise)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from helpers import Collector
     from scope_ros.ros import interface
     planner = make_planner(ros, step_duration=step_duration, method='scope_physical',
-                           guide='angle', servo_time_limit=40.0)
+                           guide='angle', servo_time_limit=40.0, **planner_parameters)
     mock = ros.add(MockGripperNode(context=ros.context, parameter_overrides=[
         Parameter('cable_model', value='mujoco'), Parameter('table', value=True),
         Parameter('friction', value=0.5), Parameter('bend_stiffness', value=0.002),
@@ -257,10 +257,13 @@ def table_loop(ros, name, step_duration, max_speed):
 def test_a_cable_that_buckled_into_the_wrong_mode_is_planned_out_of_it(ros):
     # Jerked from waypoint to waypoint (1 m/s, 0.2 s steps), the cable on the table is held in
     # the middle by friction and buckles into a W, some 35 mm from the target: not an error to
-    # correct. The planner sees it rest far beyond its prediction, plans again from the W to the
-    # same target, runs that plan, then servoes.
+    # correct. The planner sees it leave the plan while it runs, stops the waypoints, plans
+    # again from the W once it is at rest, to the same target, runs that plan, then servoes.
     from helpers import status_values
-    planner, mock, loop, outcomes = table_loop(ros, 'recovery_loop_test', 0.2, 1.0)
+    # The W forms over the last steps and reaches some 26 mm from the plan before they end
+    # (docs/testing.md); plan_deviation below that, with a margin for another run's timing.
+    planner, mock, loop, outcomes = table_loop(ros, 'recovery_loop_test', 0.2, 1.0,
+                                               plan_deviation=0.015)
     _, target = tasks.task('QSW->HSW')
     assert loop.current.wait_for()
     loop.send(planner, target)
@@ -270,6 +273,8 @@ def test_a_cable_that_buckled_into_the_wrong_mode_is_planned_out_of_it(ros):
     print(f'wrong mode: {outcomes.messages[0].message}; plans {planner.plans}; true '
           f'{1e3 * true:.2f} mm')
     assert planner.plans == 2                                  # the plan, and one from the W
+    # Seen while the plan ran (not only once the cable rested): its waypoints stopped early.
+    assert planner.session.departures == 1
     assert float(values['observed_final_error_m']) <= 5e-3 and true <= 5e-3
 
 

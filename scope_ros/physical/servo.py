@@ -360,14 +360,18 @@ class EndOfPlan:
     predicted, deviation : float, optional
         The plan's predicted final error and how much farther (m) the settled cable may be
         before it counts as having left the plan (servoing only; inf: never).
+    departed : bool, optional
+        The plan was stopped because the cable left it (:mod:`scope_ros.physical.monitor`):
+        once at rest, it is planned again from there (servoing only).
 
     """
 
     def __init__(self, target, poses, began, rod=None, settings=None, predicted=np.nan,
-                 deviation=np.inf):
+                 deviation=np.inf, departed=False):
         self.settings = settings or ServoSettings()
         self.predicted = float(predicted)
         self.deviation = float(deviation)
+        self.departed = bool(departed)
         self.target = np.asarray(target, dtype=float)
         self.poses = np.asarray(poses, dtype=float)
         self.began = float(began)
@@ -394,7 +398,8 @@ class EndOfPlan:
             return Step(outcome=outcome, error=error, elapsed=elapsed)
         if not self.judged:
             error = shapes.shape_error(filtered, self.target)[0]
-            if np.isfinite(self.predicted) and error > self.predicted + self.deviation:
+            if self.departed or (np.isfinite(self.predicted)
+                                 and error > self.predicted + self.deviation):
                 # Not an error to correct but a cable in another shape than planned (a
                 # buckle into the wrong mode): the model plans its way out from there.
                 self.first_error = error

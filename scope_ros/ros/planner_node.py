@@ -236,6 +236,9 @@ class PlannerNode(Node):
             if rate > 0.0:
                 self._stream_timers.append(self.create_timer(
                     1.0 / rate, self._replan, callback_group=self._plan_group))
+            if self.session.watch is not None:
+                self._stream_timers.append(self.create_timer(
+                    ENDING_PERIOD, self._watch_plan, callback_group=self._plan_group))
         report = planned_report(job, result, in_node)
         if job.recovery:
             # The target has its plan status already; its outcome comes after this plan.
@@ -295,9 +298,32 @@ class PlannerNode(Node):
         if stream.done:
             self._stop_stream()
             # The plan has gone out: judge where the cable comes to rest, and servo it.
-            self.session.end_plan(stream, self._now_ns())
-            self._ending_timer = self.create_timer(
-                ENDING_PERIOD, self._end_plan, callback_group=self._plan_group)
+            self._start_ending(stream)
+
+    def _start_ending(self, stream, departure=None):
+        self.session.end_plan(stream, self._now_ns(), departure)
+        self._ending_timer = self.create_timer(
+            ENDING_PERIOD, self._end_plan, callback_group=self._plan_group)
+
+    def _watch_plan(self):
+        """Stop a running plan the cable has left; once at rest it is planned again."""
+        try:
+            departure = self.session.watch_step()
+        except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
+            self.get_logger().warning(f'watching the plan: {error}', throttle_duration_sec=1.0)
+            return
+        if departure is None:
+            return
+        stream = self._stop_stream()
+        if stream is None:
+            return
+        self.get_logger().warning(
+            f'target {stream.job.request_id}: the cable left its plan on the way to step '
+            f'{departure.step} of {len(stream.positions) - 1}: '
+            f'{1e3 * departure.deviation:.1f} mm from the planned shapes near then, beyond '
+            f'plan_deviation {1e3 * stream.job.settings.plan_deviation:.1f} mm; the grippers '
+            'stop, and once the cable is at rest it is planned again from there')
+        self._start_ending(stream, departure)
 
     def _end_plan(self):
         ending = self.session.ending
@@ -317,10 +343,15 @@ class PlannerNode(Node):
                     Level.WARN, f'gave up: the cable left its plan and cannot be planned from: '
                     f'{error}'), interface.OUTCOME_STATUS)
                 return
-            self.get_logger().warning(
-                f'target {job.request_id}: the cable came to rest {1e3 * step.error:.1f} mm '
-                f'from the target, predicted {1e3 * ending.predicted:.1f} mm: it left the plan '
-                '(another buckling mode?); planning again from where it is')
+            if ending.departure is None:
+                self.get_logger().warning(
+                    f'target {job.request_id}: the cable came to rest {1e3 * step.error:.1f} '
+                    f'mm from the target, predicted {1e3 * ending.predicted:.1f} mm: it left '
+                    'the plan (another buckling mode?); planning again from where it is')
+            else:
+                self.get_logger().info(
+                    f'target {job.request_id}: the cable is at rest {1e3 * step.error:.1f} mm '
+                    'from the target: planning again from where it is')
             replaced = self.worker.submit(job)
             if replaced is not None:
                 self._report_superseded(replaced)

@@ -61,6 +61,13 @@ PARAMETERS = (
          'much (m, mean) farther from the target than predicted has left the plan (e.g. '
          'buckled into another mode): it is planned again from where it is, once, then servoed',
          1e-4, 1.0),
+    Spec('plan_deviation', 0.025, 'scope_physical with servo: while a plan runs, a cable this far '
+         '(m, mean) from every planned shape near the moment has left its plan (snapped to the '
+         'other side, buckled into another mode): the waypoints stop, and once the cable is at '
+         'rest it is planned again from there; 0 = not watched', 0.0, 1.0),
     Spec('servo_time_limit', 30.0, 'seconds after the last waypoint within which the cable '
          'must settle and servoing end', 0.1, 600.0),
 )
+
+DEFAULTS = {spec.name: spec.default for spec in PARAMETERS}
+"""Every parameter's default, by name (as config/planner.yaml sets them)."""

@@ -20,6 +20,7 @@ from scope_ros.core import motion, request, shapes
 from scope_ros.core.request import FramedShape
 from scope_ros.core.result import PlanResult
 from scope_ros.core.shapes import ShapeError
+from scope_ros.physical.monitor import Departure, PlanMonitor
 from scope_ros.physical.servo import EndOfPlan, Outcome, ServoSettings
 from scope_ros.rod.clamped import ClampedRod
 from scope_ros.ros.methods import PLANAR_METHODS
@@ -31,6 +32,28 @@ RECOVERIES = 1
 WARM_DISTANCE = 0.1
 """A target whose nodes are on average within this fraction of L of the last plan's target is
 planned from that plan's active cones and multipliers (``warm_start``)."""
+
+
+def watched(settings, recovery):
+    """
+    Tell whether a plan is watched while it runs (and stopped if the cable leaves it).
+
+    ``scope_physical`` plans with ``servo`` on and ``plan_deviation`` set: their shapes are the
+    rod's, so a cable that follows its grippers takes them; until the target has been planned
+    again (``recovery``: how often so far) RECOVERIES times, after which a plan runs to its end.
+    """
+    return (settings.servo and settings.method == 'scope_physical'
+            and settings.plan_deviation > 0.0 and recovery < RECOVERIES)
+
+
+def rest_deviation(settings, recovery):
+    """
+    Return how far (m) beyond its prediction a settled cable may rest and still be servoed.
+
+    Beyond it, the cable left its plan and is planned again from there, until that happened
+    RECOVERIES times; from then on (``inf``) it is servoed from wherever it rests.
+    """
+    return settings.recovery_deviation if recovery < RECOVERIES else np.inf
 
 
 class Level(enum.Enum):
@@ -168,6 +191,8 @@ class Ending:
         The plan's predicted final error (m; nan where the method predicts none).
     seen_ns : int
         The receipt time of the last current shape it took.
+    departure : scope_ros.physical.monitor.Departure or None
+        Where the cable left the plan, if that is why it ended early.
 
     """
 
@@ -175,6 +200,15 @@ class Ending:
     end: EndOfPlan
     predicted: float
     seen_ns: int
+    departure: typing.Optional[Departure] = None
+
+
+@dataclasses.dataclass
+class Watch:
+    """A running plan's :class:`PlanMonitor` and the receipt time of the last shape it took."""
+
+    monitor: PlanMonitor
+    seen_ns: int = -1
 
 
 def ending_report(ending, step):
@@ -195,7 +229,8 @@ def ending_report(ending, step):
         ('open_loop_error_m', f'{ending.end.first_error:.6f}'),
         ('predicted_final_error_m', f'{ending.predicted:.6f}'),
         ('corrections', str(step.corrections)),
-        ('servo_time_s', f'{step.elapsed:.3f}')))
+        ('servo_time_s', f'{step.elapsed:.3f}'),
+        ('planned_again', str(ending.job.recovery))))
 
 
 class PlanningSession:
@@ -214,8 +249,9 @@ class PlanningSession:
         The last plan sent (or replanned).
     stream : Stream or None
         The plan whose waypoints are going out.
-    requests, plans, replans : int
-        Targets received, plans sent, replans streamed.
+    requests, plans, replans, departures : int
+        Targets received, plans sent, replans streamed, plans stopped because the cable left
+        them.
     replan_latency : float or None
         Seconds the last replan took from being queued to being streamed.
 
@@ -229,8 +265,9 @@ class PlanningSession:
         self._kept_length = None
         self.plan: typing.Optional[PlanResult] = None
         self.stream: typing.Optional[Stream] = None
+        self.watch: typing.Optional[Watch] = None
         self.ending: typing.Optional[Ending] = None
-        self.requests = self.plans = self.replans = 0
+        self.requests = self.plans = self.replans = self.departures = 0
         self.replan_latency = None
         self._generation = 0
 
@@ -353,19 +390,53 @@ class PlanningSession:
     def stream_plan(self, job, result, stamp_ns):
         """Start streaming the waypoints of the plan just sent, stamped ``stamp_ns``."""
         self.stream = Stream.of(result, job, stamp_ns, self._generation)
+        self.watch = self._watch(job, result, stamp_ns)
         return self.stream
+
+    @staticmethod
+    def _watch(job, result, stamp_ns):
+        """Return the Watch of a plan about to run, or None where it is not :func:`watched`."""
+        settings = job.settings
+        if not watched(settings, job.recovery):
+            return None
+        return Watch(PlanMonitor(result.trajectory, stamp_ns * 1e-9, settings.step_duration,
+                                 settings.plan_deviation))
+
+    def watch_step(self):
+        """
+        Compare the latest current shape, if new, with the running plan; return a Departure.
+
+        None while the cable follows the plan (or nothing is watched, or no new shape came).
+        """
+        watch, current = self.watch, self.current
+        if watch is None or current is None or current.received_ns <= watch.seen_ns:
+            return None
+        watch.seen_ns = current.received_ns
+        departure = watch.monitor.observe(
+            current.received_ns * 1e-9, self._observed_points(len(watch.monitor.trajectory[0])))
+        if departure is not None:
+            with self._lock:
+                self.departures += 1
+        return departure
+
+    def _observed_points(self, nodes):
+        """Return the latest current shape's (x, y), resampled to ``nodes`` if need be."""
+        points = self.current_shape().points[:, :2]
+        return points if len(points) == nodes else shapes.resample(points, nodes)
 
     def stop(self):
         """Stop the stream; return the one that was going out, or None."""
-        stream, self.stream = self.stream, None
+        stream, self.stream, self.watch = self.stream, None, None
         return stream
 
-    def end_plan(self, stream, now_ns):
+    def end_plan(self, stream, now_ns, departure=None):
         """
         Start judging the plan whose last waypoint just went out (servoing it if allowed).
 
         ``scope_physical`` plans are servoed with the planner's rod when ``servo`` is on; other
-        methods (and servo off) only wait for the cable to settle and judge it.
+        methods (and servo off) only wait for the cable to settle and judge it. With a
+        ``departure``, the plan was stopped because the cable left it: once the cable is at
+        rest, it is planned again from there.
         """
         job, settings = stream.job, stream.job.settings
         target = job.request.target[:, :2]
@@ -374,19 +445,20 @@ class PlanningSession:
             rod = ClampedRod(len(target), job.request.cable_length, settings.rod_subdivisions,
                              stretch_stiffness=settings.stretch_stiffness,
                              bend_stiffness=settings.bend_stiffness)
-        yaws = np.arctan2(stream.directions[-1][:, 1], stream.directions[-1][:, 0])
-        poses = np.concatenate([stream.positions[-1][0, :2], [yaws[0]],
-                                stream.positions[-1][1, :2], [yaws[1]]])
+        # Where the grippers were sent last: the plan's end, or where it was stopped.
+        sent = max(stream.next_step - 1, 0)
+        directions, positions = stream.directions[sent], stream.positions[sent]
+        yaws = np.arctan2(directions[:, 1], directions[:, 0])
+        poses = np.concatenate([positions[0, :2], [yaws[0]], positions[1, :2], [yaws[1]]])
         servo = ServoSettings(tolerance=settings.servo_tolerance,
                               time_limit=settings.servo_time_limit)
         predicted = float(self.plan.final_error) if self.plan is not None else np.nan
-        # Once planned again from where it rested, a cable is servoed from there, whatever.
-        deviation = (settings.recovery_deviation if rod is not None and job.recovery < RECOVERIES
-                     else np.inf)
+        deviation = rest_deviation(settings, job.recovery) if rod is not None else np.inf
         current = self.current
         self.ending = Ending(job, EndOfPlan(target, poses, now_ns * 1e-9, rod, servo, predicted,
-                                            deviation),
-                             predicted, -1 if current is None else current.received_ns)
+                                            deviation, departed=departure is not None),
+                             predicted, -1 if current is None else current.received_ns,
+                             departure)
         return self.ending
 
     def recovery_job(self, ending):
@@ -420,11 +492,8 @@ class PlanningSession:
         if ending is None or current is None or current.received_ns <= ending.seen_ns:
             return None
         ending.seen_ns = current.received_ns
-        points = self.current_shape().points[:, :2]
-        nodes = len(ending.end.target)
-        if len(points) != nodes:
-            points = shapes.resample(points, nodes)
-        return ending.end.observe(current.received_ns * 1e-9, points)
+        return ending.end.observe(current.received_ns * 1e-9,
+                                  self._observed_points(len(ending.end.target)))
 
     def stop_ending(self):
         """Stop judging and servoing; return the ending that was running, or None."""
@@ -483,6 +552,8 @@ class PlanningSession:
             return ReplanUse(False, f'replan refused, the stream goes on: {reason}')
         if not stream.replace(result, job.replan):
             return ReplanUse(False)          # solved too late to use
+        if self.watch is not None:
+            self.watch = self._watch(stream.job, result, job.replan.step0_due_ns)
         with self._lock:
             self.plan = result
             self.replans += 1
@@ -500,7 +571,7 @@ class PlanningSession:
         with self._lock:
             current = self._current
             values = (('requests', self.requests), ('plans', self.plans),
-                      ('replans', self.replans),
+                      ('replans', self.replans), ('departures', self.departures),
                       ('last_replan_latency_s', 'none' if self.replan_latency is None
                        else f'{self.replan_latency:.6f}'),
                       ('solving', solving), ('streaming', self.stream is not None))

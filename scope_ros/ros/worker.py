@@ -52,6 +52,7 @@ class Settings:
     servo_tolerance: float = 1e-3
     servo_time_limit: float = 30.0
     recovery_deviation: float = 0.005
+    plan_deviation: float = 0.025
 
     @classmethod
     def from_values(cls, values):

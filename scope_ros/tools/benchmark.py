@@ -44,6 +44,10 @@ def parse_args(argv):
     parser.add_argument('--physical', action='store_true',
                         help='measure only scope_physical executed on MuJoCo: the four tasks '
                         'and three random targets, both guides, beside the energy baseline')
+    parser.add_argument('--shape-control', action='store_true',
+                        help='measure only closed-loop shape control on a table (MuJoCo, '
+                        'simulated time): open loop, replanning and feedback, over friction '
+                        'and stiffness, for the four tasks and two random targets')
     return parser.parse_args(argv)
 
 
@@ -99,6 +103,14 @@ def main(argv=None):
                                          + name.replace('->', '_to_').replace(' ', '_')
                                          + '.png'), name, plans)
         publish(args.output_dir, 'physical', physical.markdown(rows), rows, machine)
+    elif args.shape_control:
+        from scope_ros.tools.bench import shape_control
+        progress('shape control on a table: every case, friction, stiffness and mode, '
+                 'in simulated time')
+        rows = shape_control.sweep()
+        shape_control.figure(os.path.join(args.output_dir, 'shape_control.png'), rows)
+        publish(args.output_dir, 'shape_control', shape_control.markdown(rows),
+                shape_control.csv_rows(rows), machine)
     elif args.scaling_only:
         from scope_ros.tools.bench import scaling
         publish(args.output_dir, 'scaling',

@@ -25,5 +25,5 @@ scope_planner:
     servo: true             # scope_physical: correct the final poses from the observed shape
     servo_tolerance: 0.001  # m: mean node distance to the target that counts as reached
     servo_time_limit: 30.0  # s after the last waypoint to settle and servo
-    recovery_deviation: 0.005  # m: settled this much beyond the prediction: plan again from there
+    recovery_deviation: 0.005  # m: servoed, still this much beyond the prediction: plan again
     plan_deviation: 0.025   # m: this far from the plan while it runs: stop, plan again from there

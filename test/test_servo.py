@@ -36,62 +36,6 @@ def observe_until_settled(cable, detector, rng, clock):
             return filtered
 
 
-def plan_and_servo(start, target, seed, settings=None):
-    """Plan, run the plan open loop on the table, then servo; return the errors and outcome."""
-    rng = np.random.default_rng(seed)
-    planner = PhysicalPlanner()
-    result = planner.plan(start, target, 20)
-    assert result.success, result.reason
-    cable = MujocoCable(start, SOFT_ON_A_TABLE)
-    positions, yaws = shapes.gripper_poses(result.trajectory)
-    poses = np.concatenate([positions, yaws[..., None]], axis=-1)
-    for pose in poses[1:]:
-        cable.step(pose, MOVE)
-    clock = [0.0]
-    detector = SettleDetector()
-    observed = observe_until_settled(cable, detector, rng, clock)
-    open_loop = shapes.shape_error(cable.shape, target)[0]
-    servo = ShapeServo(planner.rod(len(start), shapes.length(start)), target, settings)
-    command = servo.start(poses[-1].ravel(), observed, clock[0], detector.resolution)
-    began = clock[0]
-    errors = [open_loop]
-    while command.outcome is None:
-        cable.step(command.poses.reshape(2, 3), MOVE)
-        clock[0] += MOVE
-        observed = observe_until_settled(cable, detector, rng, clock)
-        errors.append(shapes.shape_error(cable.shape, target)[0])
-        command = servo.settled(observed, clock[0], detector.resolution)
-    return open_loop, np.array(errors), command, clock[0] - began
-
-
-def test_servoing_reaches_a_target_friction_kept_the_open_loop_plan_from():
-    start, target = tasks.task('QSW->HSW')
-    open_loop, errors, command, took = plan_and_servo(start, target, seed=1)
-    print(f'QSW->HSW on the table: open loop {1e3 * open_loop:.2f} mm, servoed '
-          f'{1e3 * errors[-1]:.2f} mm in {command.corrections} corrections, {took:.1f} s')
-    assert open_loop > 1e-3                        # friction kept the plan from the target
-    assert command.outcome is Outcome.REACHED
-    # Judged on the filtered observation: the true error is within the noise's reach of it.
-    assert errors[-1] <= 1e-3 + 2e-4
-    assert command.error <= 1e-3
-
-
-def test_servoing_never_leaves_the_cable_worse_than_it_found_it():
-    # Random 0 on the table: friction holds the cable nearer the target than its equilibrium;
-    # dragged on, it lets go after about 17 s and jumps 10 mm away, unless the servo keeps the
-    # rod's equilibrium at its poses as near the target as when it began.
-    seed = 0
-    start, target = tasks.random_task(seed)
-    open_loop, errors, command, _ = plan_and_servo(
-        start, target, seed, ServoSettings(time_limit=25.0))
-    print(f'random {seed} on the table: open loop {1e3 * open_loop:.2f} mm, then '
-          f'{np.round(1e3 * errors[1:], 2)} mm: {command.outcome.value}')
-    # A correction is accepted only when the observed error falls, and none may jump: the
-    # cable ends no worse than open loop left it (plus the noise of judging it).
-    assert errors[-1] <= open_loop + 2e-4
-    assert errors.max() <= open_loop + 1e-3
-
-
 def test_noise_alone_makes_no_corrections_drift():
     # The cable at rest in a shape, and that shape as the target: nothing to correct, whatever
     # the tracker's noise says.

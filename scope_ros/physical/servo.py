@@ -10,7 +10,9 @@ as adaptive-Jacobian shape controllers do:
   theorem) when servoing begins, and is then corrected by what each correction actually did
   (Broyden's update);
 - each correction is a damped least-squares step towards the target, limited to ``max_step``
-  (m) per gripper and ``max_turn`` (rad), and halved while the rod, moved along it, snaps;
+  (m) per gripper and ``max_turn`` (rad), and halved while the rod, moved along it, snaps
+  or ends less stable than ``min_stability`` (a cable of another stiffness may be past its
+  fold where our rod is near its own);
 - it is accepted only if the observed error falls; otherwise the next step is half as long,
   from the last accepted poses (going back first would cost a move and, with friction, not
   restore the shape), and after HOLD_AFTER rejections in a row the servo stops;
@@ -19,7 +21,10 @@ as adaptive-Jacobian shape controllers do:
   fixed wait;
 - it stops when the error is below ``tolerance`` (REACHED), when it is within the tracker's
   noise or no step can be made that lowers it (CLOSEST), or at its limit of corrections or time
-  (GAVE_UP).
+  (GAVE_UP);
+- if it stops with the cable worse than at the best poses it found (a last correction
+  rejected, a cable that let go of the table while it waited), the grippers go back to those
+  poses once, and the outcome is judged there (:class:`EndOfPlan`).
 
 It is ROS-free: the node feeds it observations and sends the poses it asks for.
 """
@@ -31,12 +36,16 @@ import numpy as np
 
 from scope_ros.core import shapes
 from scope_ros.core.motion import YAW_LENGTH
+from scope_ros.physical.planner import MIN_STABILITY
 from scope_ros.rod.clamped import EquilibriumError
 
 
 HOLD_AFTER = 2
 """Rejected steps in a row after which the servo stops (CLOSEST): on a table every further
 probe moves the cable, and friction does not give the shape back."""
+
+RETURN_GRACE = 5.0
+"""Seconds a last move back to the best poses may take to settle, beyond the time limit."""
 
 NOISE_FLOOR = 3.0
 """An error within this many standard errors of the observation is the tracker's noise: there
@@ -70,6 +79,10 @@ class ServoSettings:
         The least-squares step's damping, relative to the Jacobian's largest singular value.
     min_step : float
         A trust radius (m) below which the servo has stalled.
+    min_stability : float
+        Least stability margin of the rod's equilibrium at corrected poses, in units of
+        EI / L^3 (the planner's ``min_stability``): a correction may not make the cable's shape
+        less stable than that, or than it was if it was less.
 
     """
 
@@ -80,6 +93,7 @@ class ServoSettings:
     time_limit: float = 30.0
     damping: float = 0.05
     min_step: float = 5e-4
+    min_stability: float = MIN_STABILITY
 
     def __post_init__(self):
         """Refuse settings no servo can run with."""
@@ -227,24 +241,37 @@ class ShapeServo:
             if turn > turn_limit:
                 limit = min(limit, turn_limit / turn)
         step = limit * step
-        # Halved while it may let the cable jump (at most four times: then it is short).
-        for _ in range(4):
+        # Halved while it may let the cable jump (at most four times: then it is short); a step
+        # still unsafe then is not sent: no correction that lowers the error is.
+        for _ in range(5):
             if not self._risky(step):
                 break
             step = 0.5 * step
+        else:
+            return self._done(Outcome.CLOSEST)
         self.sent = self.accepted + step
         self.corrections += 1
         return Command(self.sent.copy(), None, self.best_error, self.corrections)
 
     def _risky(self, step):
-        """Tell whether the rod, moved by ``step`` from the accepted state, would snap."""
+        """
+        Tell whether a step is unsafe: the rod, moved by it from the accepted state, snaps.
+
+        Or it ends less stable than ``min_stability`` (or than it was, if it was less): a
+        real cable of another stiffness, near a fold of our rod, may already be past its own.
+        """
         rod = self.rod
+        poses = self.accepted + step
         try:
             equilibrium = rod.equilibrium(rod.refine(self.accepted_shape), self.accepted)
-            rod.follow(equilibrium.nodes, np.array([self.accepted, self.accepted + step]))
+            nodes = rod.follow(equilibrium.nodes, np.array([self.accepted, poses]))[-1]
+            end = rod.equilibrium(nodes, poses)
         except EquilibriumError:
             return True
-        return False
+        floor = self.settings.min_stability * rod.bend_stiffness / rod.cable_length ** 3
+        if not rod.stable_beyond(equilibrium, floor):
+            floor = rod.stability(equilibrium)[0]
+        return not rod.stable_beyond(end, floor)
 
     def _done(self, outcome):
         return Command(None, outcome, self.best_error, self.corrections)
@@ -358,7 +385,7 @@ class EndOfPlan:
     settings : ServoSettings, optional
         Tolerance and limits; ``time_limit`` also bounds the wait for the cable to settle.
     predicted, deviation : float, optional
-        The plan's predicted final error and how much farther (m) the settled cable may be
+        The plan's predicted final error and how much farther (m) the servoed cable may stay
         before it counts as having left the plan (servoing only; inf: never).
     departed : bool, optional
         The plan was stopped because the cable left it (:mod:`scope_ros.physical.monitor`):
@@ -381,27 +408,31 @@ class EndOfPlan:
         self.error = np.nan
         self.first_error = np.nan
         self.corrections = 0
+        self.deadline = self.settings.time_limit
+        self.returning = None
 
     def observe(self, now, shape):
         """Take an observed shape (N, 2) at ``now``; return the :class:`Step` it leads to."""
         elapsed = float(now) - self.began
         filtered = self.detector.add(now, shape)
         if filtered is None:
-            if elapsed > self.settings.time_limit:
-                return Step(outcome=Outcome.GAVE_UP, error=self.error,
-                            corrections=self.corrections, elapsed=elapsed)
+            if elapsed > self.deadline:
+                # Never at rest: where it is now, as seen (unfiltered), is all there is.
+                return self._stop(Outcome.GAVE_UP, shapes.shape_error(shape, self.target)[0],
+                                  elapsed)
             return Step(error=self.error, corrections=self.corrections, elapsed=elapsed)
         resolution = self.detector.resolution
         if self.servo is None:
             error = self.first_error = shapes.shape_error(filtered, self.target)[0]
             outcome = Outcome.REACHED if error <= self.settings.tolerance else Outcome.CLOSEST
             return Step(outcome=outcome, error=error, elapsed=elapsed)
+        if self.returning is not None:
+            return Step(outcome=self.returning, error=shapes.shape_error(filtered, self.target)[0],
+                        corrections=self.corrections, elapsed=elapsed)
         if not self.judged:
             error = shapes.shape_error(filtered, self.target)[0]
-            if self.departed or (np.isfinite(self.predicted)
-                                 and error > self.predicted + self.deviation):
-                # Not an error to correct but a cable in another shape than planned (a
-                # buckle into the wrong mode): the model plans its way out from there.
+            if self.departed:
+                # Stopped on its way: the model plans its way on from where the cable is.
                 self.first_error = error
                 return Step(error=error, elapsed=elapsed, replan=True)
             self.judged = True
@@ -413,6 +444,31 @@ class EndOfPlan:
         if command.poses is not None:
             self.detector.reset()
         if command.outcome is not None:
-            # Where the cable is now, as last observed: the best may lie behind it.
-            self.error = self.servo.latest_error
-        return Step(command.poses, command.outcome, self.error, command.corrections, elapsed)
+            return self._stop(command.outcome, self.servo.latest_error, elapsed)
+        return Step(command.poses, None, self.error, command.corrections, elapsed)
+
+    def _stop(self, outcome, error, elapsed):
+        """
+        End with ``outcome``, the cable ``error`` (m) from the target where it is now.
+
+        A cable the servo could not bring within ``deviation`` of the prediction is not in the
+        shape planned (another buckling mode: no correction of the final poses undoes it, while
+        friction's drag, corrected, comes within it): it is planned again from where it is.
+
+        Where the last correction left the cable worse than the best poses did (beyond what the
+        noise can tell apart), the grippers go back to those poses first, and the outcome comes
+        once the cable is at rest there: servoing never leaves it worse than the best it found.
+        """
+        servo = self.servo
+        if (self.judged and outcome is not Outcome.REACHED and self.returning is None
+                and np.isfinite(self.predicted)
+                and min(error, servo.best_error) > self.predicted + self.deviation):
+            return Step(error=error, corrections=self.corrections, elapsed=elapsed, replan=True)
+        if (servo is not None and self.returning is None and servo.sent is not None
+                and not np.array_equal(servo.sent, servo.accepted)
+                and error > servo.best_error + NOISE_FLOOR * servo.resolution):
+            self.returning = outcome
+            self.deadline = max(self.deadline, elapsed + RETURN_GRACE)
+            self.detector.reset()
+            return Step(servo.accepted.copy(), None, servo.best_error, self.corrections, elapsed)
+        return Step(outcome=outcome, error=error, corrections=self.corrections, elapsed=elapsed)

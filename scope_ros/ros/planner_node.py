@@ -345,7 +345,7 @@ class PlannerNode(Node):
                 return
             if ending.departure is None:
                 self.get_logger().warning(
-                    f'target {job.request_id}: the cable came to rest {1e3 * step.error:.1f} '
+                    f'target {job.request_id}: servoed, the cable stays {1e3 * step.error:.1f} '
                     f'mm from the target, predicted {1e3 * ending.predicted:.1f} mm: it left '
                     'the plan (another buckling mode?); planning again from where it is')
             else:

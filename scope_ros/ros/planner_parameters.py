@@ -57,8 +57,8 @@ PARAMETERS = (
          'target or stops improving (false: only judge where the cable came to rest)'),
     Spec('servo_tolerance', 0.001, 'mean node distance (m) to the target that counts as '
          'reached, once the observed cable has settled', 1e-5, 0.1),
-    Spec('recovery_deviation', 0.005, 'scope_physical with servo: a cable that settles this '
-         'much (m, mean) farther from the target than predicted has left the plan (e.g. '
+    Spec('recovery_deviation', 0.005, 'scope_physical with servo: a cable servoing leaves '
+         'this much (m, mean) farther from the target than predicted has left the plan (e.g. '
          'buckled into another mode): it is planned again from where it is, once, then servoed',
          1e-4, 1.0),
     Spec('plan_deviation', 0.025, 'scope_physical with servo: while a plan runs, a cable this far '

@@ -260,8 +260,9 @@ def test_a_cable_that_buckled_into_the_wrong_mode_is_planned_out_of_it(ros):
     # correct. The planner sees it leave the plan while it runs, stops the waypoints, plans
     # again from the W once it is at rest, to the same target, runs that plan, then servoes.
     from helpers import status_values
-    # The W forms over the last steps and reaches some 26 mm from the plan before they end
-    # (docs/testing.md); plan_deviation below that, with a margin for another run's timing.
+    from scope_ros.ros.session import RECOVERIES
+    # The W forms over the last steps and passes 25 mm from the plan before they end
+    # (docs/planning-methods.md); plan_deviation below that, with a margin for timing.
     planner, mock, loop, outcomes = table_loop(ros, 'recovery_loop_test', 0.2, 1.0,
                                                plan_deviation=0.015)
     _, target = tasks.task('QSW->HSW')
@@ -272,9 +273,10 @@ def test_a_cable_that_buckled_into_the_wrong_mode_is_planned_out_of_it(ros):
     true = shapes.shape_error(mock.sim.model.shape, target)[0]
     print(f'wrong mode: {outcomes.messages[0].message}; plans {planner.plans}; true '
           f'{1e3 * true:.2f} mm')
-    assert planner.plans == 2                                  # the plan, and one from the W
+    # The plan, one from the W, and (jerked again, it may buckle again) at most one more.
+    assert 2 <= planner.plans <= 1 + RECOVERIES
     # Seen while the plan ran (not only once the cable rested): its waypoints stopped early.
-    assert planner.session.departures == 1
+    assert planner.session.departures >= 1
     assert float(values['observed_final_error_m']) <= 5e-3 and true <= 5e-3
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from scope_ros.core import shapes
-from scope_ros.physical.monitor import CONFIRM, LAG_STEPS, PlanMonitor
+from scope_ros.physical.monitor import CONFIRM, PlanMonitor
 from scope_ros.sim import tasks
 from scope_ros.tools.bench.shape_control import case
 
@@ -32,11 +32,16 @@ def a_plan():
     return np.array([start + s * (target - start) for s in np.linspace(0.0, 1.0, 20)])
 
 
+LAG_STEPS = 4
+"""Steps behind their plan the grippers of the first test are (slower than its schedule)."""
+
+
 def test_a_cable_that_trails_its_plan_has_not_left_it():
-    # The cable two steps behind the plan (what friction does), seen with 0.3 mm of noise.
+    # The cable four steps behind the plan (grippers slower than its schedule, friction), seen
+    # with 0.3 mm of noise.
     plan = a_plan()
     threshold = 0.01
-    # Two steps behind is beyond the threshold from the plan's shape of the moment: only the
+    # Four steps behind is beyond the threshold from the plan's shape of the moment: only the
     # allowance for lag keeps it on the plan.
     assert max(shapes.shape_error(plan[k - LAG_STEPS], plan[k])[0]
                for k in range(LAG_STEPS, len(plan))) > 2 * threshold
@@ -68,7 +73,7 @@ def test_a_cable_on_the_other_side_has_left_its_plan_and_one_bad_frame_has_not()
         assert (departure is None) == (k < CONFIRM - 1)
     assert departure.step == 6
     assert departure.deviation == pytest.approx(
-        min(shapes.shape_error(mirrored(plan[6]), shape)[0] for shape in plan[4:8]))
+        min(shapes.shape_error(mirrored(plan[6]), shape)[0] for shape in plan[:8]))
 
 
 def test_a_plan_stopped_because_the_cable_left_it_is_planned_again_not_servoed():

@@ -9,20 +9,18 @@ there reaches the wrong shape, and no small correction of the final poses brings
 model must plan its way out from the shape the cable is in.
 
 :class:`PlanMonitor` compares each observed shape with the planned shapes near its moment and
-says when the cable has left the plan. It allows for lag (a cable on a table trails its
-grippers): the deviation is the mean node distance to the nearest planned shape from
-``LAG_STEPS`` steps before the step the grippers are heading for to one after it, and it must
-stay above the threshold for ``CONFIRM`` observations in a row (a single bad frame of the
-tracker is not a departure). It is ROS-free: the node, and the benchmark, feed it observations.
+says when the cable has left the plan. It allows for any lag (a cable on a table trails its
+grippers, and grippers slower than the plan's schedule trail it): the deviation is the mean
+node distance to the nearest of the planned shapes up to one step beyond the step the grippers
+are heading for, and it must stay above the threshold for ``CONFIRM`` observations in a row (a
+single bad frame of the tracker is not a departure). A cable that has left its plan is in none
+of its shapes. It is ROS-free: the node, and the benchmark, feed it observations.
 """
 
 import dataclasses
 import math
 
 import numpy as np
-
-LAG_STEPS = 2
-"""Planned steps behind its grippers' a cable may trail and still be on its plan."""
 
 CONFIRM = 3
 """Observations in a row beyond the threshold that make a departure (0.1 s at 30 Hz)."""
@@ -90,7 +88,7 @@ class PlanMonitor:
     def observe(self, now, shape):
         """Take an observed shape (N, 2) at ``now``; return a :class:`Departure`, or None."""
         step = self.heading_for(now)
-        near = self.trajectory[max(0, step - LAG_STEPS):step + 2]
+        near = self.trajectory[:step + 2]
         shape = np.asarray(shape, dtype=float)[:, :2]
         distances = np.linalg.norm(near - shape[None], axis=-1).mean(axis=1)
         self.deviation = float(distances.min())

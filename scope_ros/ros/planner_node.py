@@ -320,7 +320,7 @@ class PlannerNode(Node):
         self.get_logger().warning(
             f'target {stream.job.request_id}: the cable left its plan on the way to step '
             f'{departure.step} of {len(stream.positions) - 1}: '
-            f'{1e3 * departure.deviation:.1f} mm from the planned shapes near then, beyond '
+            f'{1e3 * departure.deviation:.1f} mm from every planned shape so far, beyond '
             f'plan_deviation {1e3 * stream.job.settings.plan_deviation:.1f} mm; the grippers '
             'stop, and once the cable is at rest it is planned again from there')
         self._start_ending(stream, departure)

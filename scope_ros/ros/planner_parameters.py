@@ -59,7 +59,8 @@ PARAMETERS = (
          'reached, once the observed cable has settled', 1e-5, 0.1),
     Spec('recovery_deviation', 0.005, 'scope_physical with servo: a cable servoing leaves '
          'this much (m, mean) farther from the target than predicted has left the plan (e.g. '
-         'buckled into another mode): it is planned again from where it is, once, then servoed',
+         'buckled into another mode): it is planned again from where it is (twice at most), then '
+         'servoed',
          1e-4, 1.0),
     Spec('plan_deviation', 0.025, 'scope_physical with servo: while a plan runs, a cable this far '
          '(m, mean) from every planned shape near the moment has left its plan (snapped to the '

@@ -26,7 +26,7 @@ from scope_ros.rod.clamped import ClampedRod
 from scope_ros.ros.methods import PLANAR_METHODS
 from scope_ros.ros.worker import Job, Replan, Settings, Stream
 
-RECOVERIES = 1
+RECOVERIES = 2
 """How often a target is planned again from a cable that came to rest off its plan."""
 
 WARM_DISTANCE = 0.1

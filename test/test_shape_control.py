@@ -202,3 +202,22 @@ def test_servoing_keeps_the_cable_off_a_fold():
           f'{1e3 * closed.final_error:.2f} mm ({closed.outcome})')
     assert closed.errors[after].max() <= open_loop + 1e-3
     assert closed.final_error <= open_loop
+
+
+def test_a_cable_worse_than_when_servoing_began_is_put_back_at_the_plans_poses():
+    # A first correction helps; then the cable slides away (friction let go of it) and ends
+    # worse than open loop left it: the grippers go back to the plan's poses, not to the
+    # corrected ones, at which it slid.
+    end, target, poses, settle = servo_at_the_target()
+    off = target + [0.0, 2e-3]
+    first = settle(off)
+    better = settle(target + [0.0, 1.5e-3])                 # accepted
+    assert better.poses is not None and not np.array_equal(better.poses, first.poses)
+    slid = target + [0.0, 4e-3]
+    step = settle(slid)
+    while step.outcome is None and not np.array_equal(step.poses, poses):
+        step = settle(slid)
+    np.testing.assert_array_equal(step.poses, poses)
+    assert step.outcome is None
+    final = settle(off)
+    assert final.outcome is not None

@@ -457,18 +457,28 @@ class EndOfPlan:
 
         Where the last correction left the cable worse than the best poses did (beyond what the
         noise can tell apart), the grippers go back to those poses first, and the outcome comes
-        once the cable is at rest there: servoing never leaves it worse than the best it found.
+        once the cable is at rest there; where the cable is worse than when servoing began
+        (friction let go of it at the corrected poses), back to the plan's poses: servoing does
+        not leave it worse than it found it.
         """
         servo = self.servo
         if (self.judged and outcome is not Outcome.REACHED and self.returning is None
                 and np.isfinite(self.predicted)
                 and min(error, servo.best_error) > self.predicted + self.deviation):
             return Step(error=error, corrections=self.corrections, elapsed=elapsed, replan=True)
-        if (servo is not None and self.returning is None and servo.sent is not None
-                and not np.array_equal(servo.sent, servo.accepted)
-                and error > servo.best_error + NOISE_FLOOR * servo.resolution):
-            self.returning = outcome
-            self.deadline = max(self.deadline, elapsed + RETURN_GRACE)
-            self.detector.reset()
-            return Step(servo.accepted.copy(), None, servo.best_error, self.corrections, elapsed)
-        return Step(outcome=outcome, error=error, corrections=self.corrections, elapsed=elapsed)
+        if servo is None or self.returning is not None or servo.sent is None:
+            return Step(outcome=outcome, error=error, corrections=self.corrections,
+                        elapsed=elapsed)
+        margin = NOISE_FLOOR * servo.resolution
+        back = None
+        if error > self.first_error + margin:
+            back = self.poses
+        elif not np.array_equal(servo.sent, servo.accepted) and error > servo.best_error + margin:
+            back = servo.accepted
+        if back is None:
+            return Step(outcome=outcome, error=error, corrections=self.corrections,
+                        elapsed=elapsed)
+        self.returning = outcome
+        self.deadline = max(self.deadline, elapsed + RETURN_GRACE)
+        self.detector.reset()
+        return Step(back.copy(), None, servo.best_error, self.corrections, elapsed)

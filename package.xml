@@ -28,6 +28,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-cvxpy-pip</exec_depend>
+  <!-- Only for the launch file's rviz:=true. -->
+  <exec_depend>rviz2</exec_depend>
   <!-- clarabel, threadpoolctl, numba and mujoco have no rosdep keys checked here: pip installs
        them from requirements.txt (cvxpy also depends on clarabel). -->
 

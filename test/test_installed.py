@@ -55,6 +55,7 @@ def test_the_package_share_holds_package_xml_the_config_and_the_launch_file():
               encoding='utf-8') as stream:
         installed = set(stream.read().split())
     for name in ('package.xml', 'config/planner.yaml', 'config/mock_gripper.yaml',
+                 'config/scope_ros.rviz',
                  'launch/scope_ros.launch.py'):
         assert os.path.isfile(os.path.join(share, name)), name
         assert os.path.join(share, name) in installed, f'{name} is not installed by this build'
@@ -71,18 +72,19 @@ def test_the_launch_file_compiles_and_names_what_is_installed(prefix):
     calls = [node for node in ast.walk(tree) if isinstance(node, ast.Call)]
     nodes = [{k.arg: k.value.value for k in call.keywords if isinstance(k.value, ast.Constant)}
              for call in calls if getattr(call.func, 'id', '') == 'Node']
-    assert [n['executable'] for n in nodes] == ['planner', 'mock_gripper']
-    for node in nodes:
+    assert [n['executable'] for n in nodes] == ['planner', 'mock_gripper', 'rviz2']
+    for node in nodes[:2]:
         assert node['package'] == 'scope_ros'
         assert os.access(os.path.join(prefix, 'lib', 'scope_ros', node['executable']), os.X_OK)
-    files = [node.value for node in ast.walk(tree)
-             if isinstance(node, ast.Constant) and str(node.value).endswith('.yaml')]
-    assert sorted(files) == ['mock_gripper.yaml', 'planner.yaml']
+    assert nodes[2]['package'] == 'rviz2'
+    files = [node.value for node in ast.walk(tree) if isinstance(node, ast.Constant)
+             and str(node.value).endswith(('.yaml', '.rviz'))]
+    assert sorted(files) == ['mock_gripper.yaml', 'planner.yaml', 'scope_ros.rviz']
     for name in files:
         assert os.path.isfile(os.path.join(share, 'config', name)), name
     arguments = [call.args[0].value for call in calls
                  if getattr(call.func, 'id', '') == 'DeclareLaunchArgument']
-    assert arguments == ['planner_params', 'mock_params', 'use_mock']
+    assert arguments == ['planner_params', 'mock_params', 'use_mock', 'rviz']
 
 
 def test_the_installed_planner_comes_up_and_plans_a_target_from_send_target(ros, prefix):

@@ -44,6 +44,9 @@ def parse_args(argv):
     parser.add_argument('--physical', action='store_true',
                         help='measure only scope_physical executed on MuJoCo: the four tasks '
                         'and three random targets, both guides, beside the energy baseline')
+    parser.add_argument('--shutdown', action='store_true',
+                        help='measure only Ctrl-C: each method during long solves and the mock '
+                        'while it streams, at least 30 fresh processes each, once and again')
     parser.add_argument('--shape-control', action='store_true',
                         help='measure only closed-loop shape control on a table (MuJoCo, '
                         'simulated time): open loop, replanning and feedback, over friction '
@@ -103,6 +106,10 @@ def main(argv=None):
                                          + name.replace('->', '_to_').replace(' ', '_')
                                          + '.png'), name, plans)
         publish(args.output_dir, 'physical', physical.markdown(rows), rows, machine)
+    elif args.shutdown:
+        from scope_ros.tools.bench import shutdown
+        rows = shutdown.run(args.output_dir, max(args.repeats, 30), progress)
+        publish(args.output_dir, 'shutdown', shutdown.markdown(rows), rows, machine)
     elif args.shape_control:
         from scope_ros.tools.bench import shape_control
         progress('shape control on a table: every case, friction, stiffness and mode, '

@@ -9,6 +9,7 @@ import ast
 import os
 import signal
 import subprocess
+import sys
 import time
 
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
@@ -198,6 +199,45 @@ def test_ctrl_c_during_a_long_solve_exits_at_once_without_a_traceback(ros, prefi
     assert planner.returncode == 0 and 'Traceback' not in errors, errors
     # It waits at most a second for the solve, not for it to end (many seconds).
     assert took < 5.0
+
+
+CAUGHT_PUBLISHING = """
+import rclpy
+from rclpy.node import Node
+from std_msgs.msg import String
+from scope_ros.ros import runner
+
+
+class Caught(Node):
+    def __init__(self):
+        super().__init__('caught_publishing')
+        self.publisher = self.create_publisher(String, 'chatter', 10)
+        self.create_timer(0.01, self.tick)
+
+    def tick(self):
+        if {shut_down}:
+            rclpy.shutdown()        # what rclpy's SIGINT handler does, under the callback
+            self.publisher.publish(String(data='late'))
+        else:
+            raise ZeroDivisionError('a bug in a callback')
+
+
+runner.run(Caught)
+"""
+
+
+@pytest.mark.parametrize('shut_down', (True, False), ids=('shut down', 'a bug'))
+def test_a_callback_the_shutdown_caught_publishing_ends_the_process_quietly(shut_down):
+    # Ctrl-C while a callback publishes: rclpy's signal handler shuts the context down and the
+    # publish fails ("publisher's context is invalid"); that is the shutdown, exit 0 and no
+    # traceback (benchmark --shutdown: 43 tracebacks in 60 Ctrl-Cs after large scope plans).
+    # A callback's own bug still ends the process with its traceback.
+    done = subprocess.run([sys.executable, '-c', CAUGHT_PUBLISHING.format(shut_down=shut_down)],
+                          capture_output=True, text=True, timeout=WAIT)
+    if shut_down:
+        assert done.returncode == 0 and 'Traceback' not in done.stderr, done.stderr
+    else:
+        assert done.returncode != 0 and 'ZeroDivisionError' in done.stderr, done.stderr
 
 
 def test_misspelt_parameter_names_are_named_in_a_warning(prefix):

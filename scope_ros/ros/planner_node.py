@@ -208,6 +208,8 @@ class PlannerNode(Node):
                 else:
                     self._on_planned(job, outcome.result)
             except Exception as error:  # noqa: B902 - a bad plan must not stop the planner
+                if not self.context.ok():
+                    raise           # shut down mid-publish (Ctrl-C): nothing can be said
                 self._stop_stream()
                 self._report(job.request_id, Report(
                     Level.ERROR, f'not published: {type(error).__name__}: {error}'))

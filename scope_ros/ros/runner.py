@@ -74,6 +74,14 @@ def run(node_class, args=None):
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
+    except Exception:  # noqa: B902 - sorted below: the shutdown's, or a bug's
+        if rclpy.ok():
+            raise                       # a bug: its traceback is the report
+        # Ctrl-C caught a callback publishing: rclpy's signal handler shut the context down
+        # under it, and the publish failed ("publisher's context is invalid"). That is the
+        # shutdown, not an error (it printed a traceback in 43 of 60 Ctrl-Cs after a
+        # N = T = 400 scope plan, benchmark --shutdown).
+        interrupted = True
     finally:
         if interrupted:
             # A second Ctrl-C while shutting down ends the process there, quietly.

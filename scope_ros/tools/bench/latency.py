@@ -4,11 +4,16 @@ The ROS interface's latency, measured across processes (``benchmark --ros-latenc
 The installed planner runs as its own process; this process publishes the cable's shape at
 20 Hz, sends targets one after the other and times each from publishing ``target_shape`` to
 receiving ``planned_trajectory`` (as bytes: the receiver's own deserialization is not the
-planner's latency), over DDS on this machine. A second run plans N = T = 500 and watches the
+planner's latency), over DDS on this machine; an echo node in a process of its own
+(:mod:`scope_ros.tools.bench.echo`) answers the same targets, so each latency has its floor
+beside it. A second run plans N = T = 500 and watches the
 planner's 1 Hz state status meanwhile: a callback that held the planner's executor would show
 as a gap.
 """
 
+import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -19,6 +24,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from scope_ros.ros import interface, messages
 from scope_ros.sim import tasks
+from scope_ros.tools.bench.echo import ECHO
 from scope_ros.tools.processes import Client, config_file, Processes
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -37,6 +43,7 @@ class LatencyClient(Node):
         self.target_pub = self.create_publisher(Path, interface.TARGET_SHAPE,
                                                 interface.REQUESTS)
         self.current = None
+        self.last_sent = None            # perf_counter when the last planned target went out
         self.plans = []                  # (arrival perf_counter, bytes)
         self.statuses = []               # (arrival perf_counter, DiagnosticStatus)
         self._condition = threading.Condition()
@@ -45,6 +52,9 @@ class LatencyClient(Node):
         self.receiver = Node('scope_latency_receiver', **kwargs)
         self.receiver.create_subscription(MultiDOFJointTrajectory, interface.PLANNED_TRAJECTORY,
                                           self._on_plan, interface.LATCHED, raw=True)
+        self.echoes = []                 # arrival perf_counter of the echo node's answers
+        self.receiver.create_subscription(Path, ECHO, self._on_echo, interface.LATCHED,
+                                          raw=True)
         self.create_subscription(DiagnosticArray, interface.DIAGNOSTICS, self._on_status,
                                  interface.REQUESTS)
         self.create_timer(0.05, self._publish_current)
@@ -52,6 +62,17 @@ class LatencyClient(Node):
     def _publish_current(self):
         if self.current is not None:
             self.current_pub.publish(self.current)
+
+    def _on_echo(self, data):
+        with self._condition:
+            self.echoes.append(time.perf_counter())
+            self._condition.notify_all()
+
+    def echo_after(self, began):
+        """Return the seconds from ``began`` to the echo node's first answer after it."""
+        if not self.wait(lambda: any(t > began for t in self.echoes)):
+            raise RuntimeError('no answer from the echo node')
+        return min(t for t in self.echoes if t > began) - began
 
     def _on_plan(self, data):
         with self._condition:
@@ -93,18 +114,30 @@ class LatencyClient(Node):
             raise RuntimeError('no plan for a planned target')
         arrived, data = self.plans[count]
         plan = messages.trajectory_from_msg(deserialize_message(data, MultiDOFJointTrajectory))
+        self.last_sent = began
         return arrived - began, plan[0]
 
 
 def _session(extra, work):
-    """Start a planner process and a client; run ``work(client)``; stop both."""
+    """Start a planner and an echo node as processes, and a client; run ``work(client)``."""
     with Client() as ros, Processes() as processes:
         client = ros.spin(LatencyClient(context=ros.context))
         ros.spin(client.receiver)
         processes.start('planner', [
             '--ros-args', '--params-file', config_file('planner.yaml'),
             '-p', 'step_duration:=0.01', *extra])
-        return work(client)
+        echo = subprocess.Popen([sys.executable, '-m', 'scope_ros.tools.bench.echo'],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            # Both up before the first target: the planner and the echo node subscribed, and
+            # the echo node's answers matched by the receiver.
+            if not client.wait(lambda: client.target_pub.get_subscription_count() >= 2
+                               and client.receiver.count_publishers(ECHO) >= 1):
+                raise RuntimeError('the planner and the echo node did not both come up')
+            return work(client)
+        finally:
+            echo.send_signal(signal.SIGINT)
+            echo.wait(timeout=WAIT)
 
 
 def _switch_to(client, start, target):
@@ -130,7 +163,11 @@ def sequential(requests=100, num_points=20):
         for name in names:
             start, target = tasks.task(name, num_points)
             _switch_to(client, start, target)
-            times = [client.plan_now(target)[0] for _ in range(per_task)]
+            times, echoes = [], []
+            for _ in range(per_task):
+                times.append(client.plan_now(target)[0])
+                # The same target reached the echo node: its answer is the floor of this one.
+                echoes.append(client.echo_after(client.last_sent))
             values = [{kv.key: kv.value for kv in s.values} for _, s in client.statuses
                       if s.name == interface.PLAN_STATUS][-per_task:]
             solve = [float(v['solve_time_s']) for v in values]
@@ -139,7 +176,9 @@ def sequential(requests=100, num_points=20):
                          'median_s': float(np.median(times)),
                          'p95_s': float(np.percentile(times, 95)), 'max_s': float(max(times)),
                          'solve_median_s': float(np.median(solve)),
-                         'node_median_s': float(np.median(in_node))})
+                         'node_median_s': float(np.median(in_node)),
+                         'echo_median_s': float(np.median(echoes)),
+                         'ratio_to_echo': float(np.median(times) / np.median(echoes))})
         return rows
     return _session(['-p', f'num_points:={num_points}'], work)
 
@@ -165,11 +204,13 @@ def markdown(rows, big):
     """Return the latency results as Markdown."""
     lines = ['| start -> target | requests | publish -> plan received: median / p95 / max (ms) '
              '| in the planner, target received -> plan sent: median (ms) '
-             '| of which the solve, median (ms) |', '|---|---|---|---|---|']
+             '| of which the solve, median (ms) | echo node, same targets: median (ms) '
+             '| planner / echo |', '|---|---|---|---|---|---|---|']
     for r in rows:
         lines.append(f"| {r['task']} | {r['requests']} | {1e3 * r['median_s']:.2f} / "
                      f"{1e3 * r['p95_s']:.2f} / {1e3 * r['max_s']:.2f} "
-                     f"| {1e3 * r['node_median_s']:.2f} | {1e3 * r['solve_median_s']:.3f} |")
+                     f"| {1e3 * r['node_median_s']:.2f} | {1e3 * r['solve_median_s']:.3f} "
+                     f"| {1e3 * r['echo_median_s']:.2f} | {r['ratio_to_echo']:.2f}x |")
     lines += ['', f"N = T = {big['N']}: publish -> plan received {1e3 * big['latency_s']:.0f} ms;"
               f" the planner's 1 Hz state status came at most {big['longest_state_gap_s']:.2f} s "
               'apart meanwhile (1 s plus the longest a callback held its executor).']

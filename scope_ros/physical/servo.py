@@ -23,8 +23,9 @@ as adaptive-Jacobian shape controllers do:
   noise or no step can be made that lowers it (CLOSEST), or at its limit of corrections or time
   (GAVE_UP);
 - if it stops with the cable worse than at the best poses it found (a last correction
-  rejected, a cable that let go of the table while it waited), the grippers go back to those
-  poses once, and the outcome is judged there (:class:`EndOfPlan`).
+  rejected), the grippers go back to those poses once, or to the plan's if it is worse than
+  when servoing began (friction let go of it), and the outcome is judged there
+  (:class:`EndOfPlan`).
 
 It is ROS-free: the node feeds it observations and sends the poses it asks for.
 """
@@ -243,8 +244,12 @@ class ShapeServo:
         step = limit * step
         # Halved while it may let the cable jump (at most four times: then it is short); a step
         # still unsafe then is not sent: no correction that lowers the error is.
+        try:
+            accepted, floor = self._accepted_state()
+        except EquilibriumError:
+            return self._done(Outcome.CLOSEST)
         for _ in range(5):
-            if not self._risky(step):
+            if not self._risky(accepted, floor, step):
                 break
             step = 0.5 * step
         else:
@@ -253,24 +258,34 @@ class ShapeServo:
         self.corrections += 1
         return Command(self.sent.copy(), None, self.best_error, self.corrections)
 
-    def _risky(self, step):
+    def _accepted_state(self):
         """
-        Tell whether a step is unsafe: the rod, moved by it from the accepted state, snaps.
+        Return the rod's equilibrium at the accepted state and the margin (N/m) a step keeps.
 
-        Or it ends less stable than ``min_stability`` (or than it was, if it was less): a
-        real cable of another stiffness, near a fold of our rod, may already be past its own.
+        The margin is ``min_stability`` (in EI / L^3), or the state's own if it is less.
+        Raises EquilibriumError where the rod has no equilibrium there.
+        """
+        rod = self.rod
+        equilibrium = rod.equilibrium(rod.refine(self.accepted_shape), self.accepted)
+        floor = self.settings.min_stability * rod.bend_stiffness / rod.cable_length ** 3
+        if not rod.stable_beyond(equilibrium, floor):
+            floor = rod.stability(equilibrium)[0]
+        return equilibrium, floor
+
+    def _risky(self, accepted, floor, step):
+        """
+        Tell whether a step is unsafe: the rod, moved by it from ``accepted``, snaps.
+
+        Or it ends less stable than ``floor`` (N/m): a real cable of another stiffness, near a
+        fold of our rod, may already be past its own.
         """
         rod = self.rod
         poses = self.accepted + step
         try:
-            equilibrium = rod.equilibrium(rod.refine(self.accepted_shape), self.accepted)
-            nodes = rod.follow(equilibrium.nodes, np.array([self.accepted, poses]))[-1]
+            nodes = rod.follow(accepted.nodes, np.array([self.accepted, poses]))[-1]
             end = rod.equilibrium(nodes, poses)
         except EquilibriumError:
             return True
-        floor = self.settings.min_stability * rod.bend_stiffness / rod.cable_length ** 3
-        if not rod.stable_beyond(equilibrium, floor):
-            floor = rod.stability(equilibrium)[0]
         return not rod.stable_beyond(end, floor)
 
     def _done(self, outcome):

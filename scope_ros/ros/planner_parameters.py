@@ -63,7 +63,7 @@ PARAMETERS = (
          'servoed',
          1e-4, 1.0),
     Spec('plan_deviation', 0.025, 'scope_physical with servo: while a plan runs, a cable this far '
-         '(m, mean) from every planned shape near the moment has left its plan (snapped to the '
+         '(m, mean) from every planned shape so far has left its plan (snapped to the '
          'other side, buckled into another mode): the waypoints stop, and once the cable is at '
          'rest it is planned again from there; 0 = not watched', 0.0, 1.0),
     Spec('servo_time_limit', 30.0, 'seconds after the last waypoint within which the cable '

@@ -27,7 +27,7 @@ from scope_ros.ros.methods import PLANAR_METHODS
 from scope_ros.ros.worker import Job, Replan, Settings, Stream
 
 RECOVERIES = 2
-"""How often a target is planned again from a cable that came to rest off its plan."""
+"""How often a target is planned again from a cable that left its plan."""
 
 WARM_DISTANCE = 0.1
 """A target whose nodes are on average within this fraction of L of the last plan's target is
@@ -48,10 +48,10 @@ def watched(settings, recovery):
 
 def rest_deviation(settings, recovery):
     """
-    Return how far (m) beyond its prediction a settled cable may rest and still be servoed.
+    Return how far (m) beyond its prediction a servoed cable may stay and the target end.
 
     Beyond it, the cable left its plan and is planned again from there, until that happened
-    RECOVERIES times; from then on (``inf``) it is servoed from wherever it rests.
+    RECOVERIES times; from then on (``inf``) its servoing ends it wherever it stays.
     """
     return settings.recovery_deviation if recovery < RECOVERIES else np.inf
 

@@ -13,6 +13,8 @@ its length with the terminating NUL as uint32, the bytes, the NUL; a sequence it
 uint32, then its elements.
 """
 
+import functools
+
 import numpy as np
 
 ENCAPSULATION = b'\x00\x01\x00\x00'
@@ -144,13 +146,23 @@ def multidof_trajectory(stamp_ns, frame_id, joint_names, translations, rotations
     return writer.serialized()
 
 
+@functools.lru_cache(maxsize=32)
+def _strings(names, phase):
+    """Return a sequence's strings as CDR bytes, written from an offset of ``phase`` mod 4."""
+    # A plan's joint names are the same for every plan of its size: written once, not per plan.
+    writer = Writer()
+    writer.raw(b'\x00' * phase, 1)
+    for name in names:
+        writer.string(name)
+    return writer.serialized()[len(ENCAPSULATION) + phase:]
+
+
 def _trajectory_head(stamp_ns, frame_id, joint_names, translations, rotations, times_ns):
     """Start a trajectory's bytes: header, joint names, the points' count; and its arrays."""
     writer = Writer()
     writer.header(int(stamp_ns), frame_id)
     writer.uint32(len(joint_names))
-    for name in joint_names:
-        writer.string(name)
+    writer.raw(_strings(tuple(joint_names), writer.offset % 4), 1)
     transforms = np.concatenate([translations, rotations], axis=-1)     # (T, J, 7)
     writer.uint32(len(transforms))
     return writer, transforms, np.asarray(times_ns, dtype=np.int64)

@@ -6,6 +6,7 @@ Orientations point a frame's x axis along the cable (a tangent or an end segment
 then pitch; in 2D that is a yaw-only quaternion.
 """
 
+import functools
 import math
 
 from builtin_interfaces.msg import Duration, Time
@@ -61,13 +62,40 @@ def direction_quaternions(directions):
     -------
     numpy.ndarray, shape (..., 4)
 
+    Notes
+    -----
+    The half angles come from the cosines by the half-angle formulas, ``cos(a / 2) =
+    sqrt((1 + cos a) / 2)``, with the sine's sign taken from the direction: the same rotation as
+    the yaw and pitch of :func:`direction_to_quaternion` to rounding, without the trigonometric
+    calls that took most of the plan's serialization. A zero direction is the identity, as
+    ``atan2(0, 0) = 0`` makes it there.
+
     """
     v = np.asarray(directions, dtype=float)
-    z = v[..., 2] if v.shape[-1] > 2 else np.zeros(v.shape[:-1])
-    yaw = np.arctan2(v[..., 1], v[..., 0])
-    pitch = -np.arctan2(z, np.hypot(v[..., 0], v[..., 1]))
-    cy, sy, cp, sp = np.cos(yaw / 2), np.sin(yaw / 2), np.cos(pitch / 2), np.sin(pitch / 2)
-    return np.stack([-sy * sp, cy * sp, sy * cp, cy * cp], axis=-1)
+    horizontal = np.hypot(v[..., 0], v[..., 1])
+    cy, sy = _half_angle(v[..., 0], v[..., 1], horizontal)
+    q = np.zeros(v.shape[:-1] + (4,))
+    if v.shape[-1] < 3:                 # in the plane: yaw only, q = (0, 0, sin, cos)
+        q[..., 2], q[..., 3] = sy, cy
+        return q
+    # Pitch is -atan2(z, horizontal), within [-pi/2, pi/2]: its cosine is never negative.
+    cp, sp = _half_angle(horizontal, -v[..., 2], np.hypot(horizontal, v[..., 2]))
+    q[..., 0], q[..., 1], q[..., 2], q[..., 3] = -sy * sp, cy * sp, sy * cp, cy * cp
+    return q
+
+
+def _half_angle(x, y, norm):
+    """Return (cos, sin) of half the angle atan2(y, x), ``norm`` = hypot(x, y)."""
+    with np.errstate(invalid='ignore', divide='ignore'):
+        cosine = np.clip(np.where(norm > 0.0, x / norm, 1.0), -1.0, 1.0)
+        sine = np.where(norm > 0.0, np.abs(y) / norm, 0.0)
+        # The larger of the two half-angle values is exact to rounding; the smaller, taken
+        # the same way, would lose digits to 1 -+ cos, so it comes from sin = 2 sin/2 cos/2.
+        big = np.sqrt(0.5 * (1.0 + np.abs(cosine)))
+        small = 0.5 * sine / big
+    half_cos, half_sin = np.where(cosine >= 0.0, big, small), np.where(cosine >= 0.0, small, big)
+    # atan2(+-0, -x) = +-pi: the sign of a zero y chooses the half turn's sign, as copysign does.
+    return half_cos, np.copysign(half_sin, y)
 
 
 def quaternion_to_direction(q):
@@ -205,9 +233,10 @@ def _transform(point, direction, plane_z):
                      rotation=direction_to_quaternion(direction))
 
 
+@functools.lru_cache(maxsize=16)
 def node_joint_names(num_points):
     """Joint names of the cable's nodes in a planned trajectory: node_0 .. node_{N-1}."""
-    return [f'node_{i}' for i in range(num_points)]
+    return tuple(f'node_{i}' for i in range(num_points))
 
 
 def trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
@@ -218,7 +247,7 @@ def trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     ``time_from_start = t * step_duration``.
     """
     msg = MultiDOFJointTrajectory(header=header,
-                                  joint_names=node_joint_names(trajectory.shape[1]))
+                                  joint_names=list(node_joint_names(trajectory.shape[1])))
     for t, shape in enumerate(trajectory):
         msg.points.append(MultiDOFJointTrajectoryPoint(
             transforms=[_transform(p, tangent, plane_z)

@@ -82,7 +82,10 @@ class PlannerNode(Node):
 
     def __init__(self, solver=None, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        declare(self, PARAMETERS)
+        # Read for every target: kept here, renewed once an update is accepted (26 lookups
+        # through rclpy took 50 us of the answer).
+        self._values = declare(self, PARAMETERS)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.solver = solver or Methods()
         self.session = PlanningSession(decode)
         self._stream_timers = []
@@ -119,7 +122,10 @@ class PlannerNode(Node):
 
     def values(self):
         """Return every planner parameter's value now, by name."""
-        return {spec.name: self.param(spec.name) for spec in PARAMETERS}
+        return dict(self._values)
+
+    def _on_parameters_set(self, parameters):
+        self._values.update((p.name, p.value) for p in parameters if p.name in self._values)
 
     plan = property(lambda self: self.session.plan, doc='The last plan sent (or replanned).')
     plans = property(lambda self: self.session.plans, doc='Plans sent.')

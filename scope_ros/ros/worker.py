@@ -177,7 +177,11 @@ class PlanWorker:
         with self._lock:
             self._solving = None
             newer = self._pending is not None
-            self._lock.notify_all()
+            if newer:
+                # Only a request submitted meanwhile waits for this solve. Waking the solver
+                # thread for nothing made it take the interpreter from this one just as the
+                # plan was to go out (0.4 ms of a 1.8 ms answer).
+                self._lock.notify_all()
         return Outcome(job, None if newer else result)
 
     def offer_replan(self, job):

@@ -40,12 +40,14 @@ def _exit_now(code):
     os._exit(code)
 
 
-def run(node_class, args=None):
+def run(node_class, args=None, executor_class=SingleThreadedExecutor):
     """
     Create ``node_class()``, spin it until Ctrl-C or shutdown; end the process with its code.
 
     The code is 1, with the reason on one line of stderr, when the node cannot start (and is
-    returned when rclpy itself cannot start); 0 otherwise.
+    returned when rclpy itself cannot start); 0 otherwise. ``executor_class()`` spins it: the
+    package's nodes keep rclpy's SingleThreadedExecutor (its EventsExecutor, measured by
+    ``benchmark --ros-latency``, takes no guard condition and no Ctrl-C in this rclpy).
     """
     limit_blas_threads()
     # The executor hands a request to the solver thread and the plan back: with Python's
@@ -69,7 +71,7 @@ def run(node_class, args=None):
             # global one, a SIGINT guard condition left to the garbage collector after Ctrl-C
             # crashed the process in its destructor (-11 in about one of ten runs of the
             # installed tests; faulthandler: rclpy/signals.py, SignalHandlerGuardCondition).
-            executor = SingleThreadedExecutor()
+            executor = executor_class()
             executor.add_node(node)
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -92,8 +92,10 @@ def main(argv=None):
         from scope_ros.tools.bench import latency
         progress('ROS latency: 100 sequential targets, then one N = T = 500 plan')
         rows = latency.sequential()
-        publish(args.output_dir, 'ros_latency', latency.markdown(rows, latency.large()), rows,
-                machine)
+        text = latency.markdown(rows, latency.large())
+        progress("ROS latency: rclpy's EventsExecutor, tried")
+        text += '\n' + latency.events_markdown(latency.events_executor())
+        publish(args.output_dir, 'ros_latency', text, rows, machine)
     elif args.active_cones:
         from scope_ros.tools.bench import active_cones
         rows = active_cones.run(progress=progress)

@@ -27,8 +27,17 @@ class EchoNode(Node):
                                  interface.REQUESTS, raw=True)
 
 
+EVENTS = '--events-executor'
+"""The option that spins the echo node on rclpy's EventsExecutor instead (to measure it)."""
+
+
 def main(args=None):
-    """Run the echo node until shut down."""
+    """Run the echo node until shut down (on the EventsExecutor with ``--events-executor``)."""
+    args = list(sys.argv if args is None else args)
+    if EVENTS in args:
+        args.remove(EVENTS)
+        from rclpy.experimental import EventsExecutor
+        return runner.run(EchoNode, args, EventsExecutor)
     return runner.run(EchoNode, args)
 
 

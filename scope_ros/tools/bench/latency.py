@@ -200,6 +200,72 @@ def large(size=500):
     return _session(['-p', f'num_points:={size}', '-p', f'num_steps:={size}'], work)
 
 
+PROBE_WAIT = 5.0
+"""Seconds the EventsExecutor probe waits for an answer, and for an exit after Ctrl-C."""
+
+
+def events_executor():
+    """
+    Try rclpy's EventsExecutor where the nodes would need it; return what it did.
+
+    In this process: a guard condition (how the planner's solver thread hands a plan back, and
+    how rclpy's own Ctrl-C handler wakes an executor). As a process: the echo node on it, sent
+    targets for PROBE_WAIT s, then Ctrl-C.
+    """
+    from rclpy.experimental import EventsExecutor
+    from scope_ros.tools.bench.echo import EVENTS
+    found = {}
+    with Client() as ros:
+        node = Node('scope_events_probe', context=ros.context)
+        node.create_guard_condition(lambda: None).trigger()
+        executor = EventsExecutor(context=ros.context)
+        executor.add_node(node)
+        try:
+            executor.spin_once(timeout_sec=0.1)
+            found['guard_condition'] = 'taken'
+        except RuntimeError as error:
+            found['guard_condition'] = f'RuntimeError: {error}'
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+        client = ros.spin(LatencyClient(context=ros.context))
+        ros.spin(client.receiver)
+        echo = subprocess.Popen([sys.executable, '-m', 'scope_ros.tools.bench.echo', EVENTS],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            path = messages.shape_to_path(tasks.task('QSW->HSW', 20)[1], Header(frame_id='w'))
+            began, found['sent'] = time.perf_counter(), 0
+            while time.perf_counter() - began < PROBE_WAIT and not client.echoes:
+                client.target_pub.publish(path)
+                found['sent'] += 1
+                client.wait(lambda: bool(client.echoes), timeout=0.05)
+            found['answers'] = len(client.echoes)
+            found['subscribed'] = client.target_pub.get_subscription_count() > 0
+            echo.send_signal(signal.SIGINT)
+            stopped = time.perf_counter()
+            try:
+                echo.wait(timeout=PROBE_WAIT)
+                found['exit_after_ctrl_c_s'] = time.perf_counter() - stopped
+            except subprocess.TimeoutExpired:
+                found['exit_after_ctrl_c_s'] = None
+        finally:
+            if echo.poll() is None:
+                echo.kill()
+                echo.wait()
+    return found
+
+
+def events_markdown(found):
+    """Return the EventsExecutor probe's findings as Markdown."""
+    exit_s = found['exit_after_ctrl_c_s']
+    return (f"rclpy's EventsExecutor (`rclpy.experimental`), tried here: a guard condition: "
+            f"{found['guard_condition']}; the echo node on it (subscribed: "
+            f"{found['subscribed']}) answered {found['answers']} of {found['sent']} targets "
+            f'sent over up to {PROBE_WAIT:.0f} s; after Ctrl-C it '
+            + (f'exited in {exit_s:.2f} s' if exit_s is not None
+               else f'was still running {PROBE_WAIT:.0f} s later (killed)') + '.\n')
+
+
 def markdown(rows, big):
     """Return the latency results as Markdown."""
     lines = ['| start -> target | requests | publish -> plan received: median / p95 / max (ms) '

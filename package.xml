@@ -30,8 +30,9 @@
   <exec_depend>python3-cvxpy-pip</exec_depend>
   <!-- Only for the launch file's rviz:=true. -->
   <exec_depend>rviz2</exec_depend>
-  <!-- clarabel, threadpoolctl, numba and mujoco have no rosdep keys checked here: pip installs
-       them from requirements.txt (cvxpy also depends on clarabel). -->
+  <!-- clarabel, qdldl, threadpoolctl, numba and mujoco have no rosdep keys checked here: pip
+       installs them from requirements.txt (cvxpy also depends on clarabel and, through OSQP,
+       on qdldl). -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -22,6 +22,7 @@ scope_planner:
     max_compression: 0.25   # a plan with a shape shorter than (1 - this) L is refused
     max_shape_age: 1.0      # s: a target whose current shape is older is refused; 0 = off
     replan_rate: 0.0        # Hz: closed-loop replanning while a plan streams; 0 = off
+    segment_tolerance: 0.001  # m: scope_inextensible plans this close to exact lengths are sent, with a WARN
     servo: true             # scope_physical: correct the final poses from the observed shape
     servo_tolerance: 0.001  # m: mean node distance to the target that counts as reached
     servo_time_limit: 30.0  # s after the last waypoint to settle and servo

@@ -77,3 +77,60 @@ def test_conjugate_gradients_stop_at_the_deadline_within_a_step(monkeypatch):
     refined = problem.refine(first.trajectory, guides.linear(start, target, 9),
                              shapes.length(start) / 11, deadline=1.5)
     assert not refined.converged and refined.iterations == 0
+
+
+# Targets whose refinement the plain steps (SCOPE's Hessian alone) do not finish in
+# MAX_ITERATIONS at these sizes (N, T = 50, guide, random_task seed or a benchmark task).
+FINE = [(60, 'angle', 4), (100, 'angle', 3), (100, 'angle', 'I->S'), (60, 'linear', 1),
+        (100, 'linear', 3), (100, 'linear', 'QSW->L')]
+
+
+@pytest.mark.parametrize('num_points, guide, task', FINE)
+def test_fine_plans_converge_in_as_few_iterations_as_coarse_ones(num_points, guide, task):
+    start, target = (tasks.task(task, num_points) if isinstance(task, str)
+                     else tasks.random_task(task, num_points))
+    result = core.plan_inextensible(start, target, 50, guide=guide)
+    assert result.status is Status.CONVERGED, result.reason
+    rest = shapes.length(start) / (num_points - 1)
+    lengths = shapes.segment_lengths(result.trajectory[1:-1])
+    assert np.abs(lengths - rest).max() <= inextensible.SEGMENT_TOLERANCE
+    np.testing.assert_array_equal(result.trajectory[0], start)
+    np.testing.assert_array_equal(result.trajectory[-1], target)
+    # The benchmark's coarse plans (N = T = 20) take up to 43 iterations.
+    assert result.iterations <= 43
+
+
+def test_the_tension_step_solves_its_kkt_system_as_an_independent_solver_does():
+    start, target = tasks.random_task(3, 30)
+    first = core.plan(start, target, 12, guide='angle')
+    problem = inextensible.InextensibleProblem((30, 12, 2), 1.0, 0.1)
+    x = first.trajectory[1:-1]
+    seg = np.diff(x, axis=1)
+    lengths = np.linalg.norm(seg, axis=-1)
+    unit = seg / lengths[..., None]
+    rest = shapes.length(start) / 29
+    q = problem.form.linear_term(start, target, guides.angle(start, target, 12))
+    multipliers = np.random.default_rng(0).normal(size=lengths.shape)
+    stepped, lam = problem._tense_step(q, x, unit, lengths, rest, multipliers)
+    # The same system written out densely here, and solved by LAPACK's LU.
+    n, N, d = x.shape
+    hessian = problem.form.H.toarray()
+    jacobian = np.zeros((n * (N - 1), n * N * d))
+    curvature = np.zeros_like(hessian)
+    for t in range(n):
+        for j in range(N - 1):
+            row = t * (N - 1) + j
+            a, b = (t * N + j) * d, (t * N + j + 1) * d
+            jacobian[row, a:a + d], jacobian[row, b:b + d] = -unit[t, j], unit[t, j]
+            block = max(multipliers[t, j], 0.0) / lengths[t, j] * (
+                np.eye(d) - np.outer(unit[t, j], unit[t, j]))
+            for p, r, sign in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
+                curvature[p:p + d, r:r + d] += sign * block
+    kkt = np.block([[hessian + curvature, jacobian.T],
+                    [jacobian, np.zeros((len(jacobian),) * 2)]])
+    rhs = np.concatenate([-(q - curvature @ x.ravel()), np.full(len(jacobian), rest)])
+    expected = np.linalg.solve(kkt, rhs)
+    scale = np.abs(expected).max()
+    np.testing.assert_allclose(stepped.ravel(), expected[:n * N * d], rtol=0,
+                               atol=1e-9 * scale)
+    np.testing.assert_allclose(lam.ravel(), expected[n * N * d:], rtol=0, atol=1e-9 * scale)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from scope_ros.core import plan_inextensible, shapes, Status
+from scope_ros.core import plan, plan_inextensible, shapes, Status
 from scope_ros.physical import PhysicalPlanner
 from scope_ros.physical import planner as physical_planner
 from scope_ros.rod.clamped import ClampedRod
@@ -277,3 +277,21 @@ def test_a_move_that_departs_from_its_linear_response_is_refused_as_a_branch_jum
     assert search.moved(state, step) is not None                  # predicted: taken
     state.sensitivities = np.zeros_like(state.sensitivities)
     assert search.moved(state, step) is None                      # unpredicted: refused
+
+
+@pytest.mark.parametrize('num_points, guide', [(60, 'angle'), (60, 'linear'), (100, 'linear')])
+def test_fine_random_targets_get_physical_and_scope_plans(num_points, guide):
+    start, target = tasks.random_task(1, num_points)
+    result = PhysicalPlanner().plan(start, target, 50, guide=guide)
+    assert result.success, result.reason
+    assert result.trajectory.shape == (50, num_points, 2)
+    # Its grippers hold the start's ends, and it says how close it ends to the target.
+    np.testing.assert_allclose(result.trajectory[0, [0, -1]], start[[0, -1]], atol=1e-9)
+    assert np.isfinite(result.final_error)
+    # Its shapes are the rod's: each keeps the cable's length to its stretch.
+    rest = shapes.length(start)
+    assert np.abs(shapes.length(result.trajectory) - rest).max() <= 1e-3 * rest
+    # The convex problem plans at this size too, exact at both ends.
+    scope = plan(start, target, 50, guide=guide)
+    assert scope.success, scope.reason
+    np.testing.assert_array_equal(scope.trajectory[-1], target)

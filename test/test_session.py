@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from scope_ros.core import plan, shapes
+from scope_ros import core
+from scope_ros.core import plan, shapes, Status
 from scope_ros.core.request import FramedShape
 from scope_ros.core.shapes import ShapeError
 from scope_ros.ros.planner_parameters import PARAMETERS
@@ -175,3 +176,33 @@ def test_the_state_says_whether_the_planner_can_plan():
     stale = state(2 * SECOND)
     assert stale.level is Level.WARN and stale.message.startswith('current_shape is stale')
     assert state(2 * SECOND, limit=0.0).level is Level.OK
+
+
+def test_an_inexact_inextensible_plan_is_sent_with_a_warning_within_its_tolerance_only():
+    s = session()
+    start, target = tasks.task('I->S')
+    s.observe(xyz(start), 0)
+    job = s.job(1, FramedShape('world', xyz(target)), values(method='scope_inextensible'))
+    request = job.request
+    # Two refinement steps: short of exact, the last iterate kept (as the node's method asks).
+    result = core.plan_inextensible(request.start, request.target, job.settings.num_steps,
+                                    cable_length=request.cable_length, max_iterations=2,
+                                    keep_last=True)
+    assert result.status is Status.NOT_CONVERGED and result.trajectory is not None
+    # The error the status names, measured here from the shapes themselves.
+    rest = request.cable_length / (len(request.start) - 1)
+    error = np.abs(shapes.segment_lengths(result.trajectory[1:-1]) - rest).max()
+    assert result.segment_error == pytest.approx(error, rel=1e-12) and error > 1e-5
+    within = s.job(2, FramedShape('world', xyz(target)), values(
+        method='scope_inextensible', segment_tolerance=1.01 * error))
+    assert s.refusal(within, result) is None
+    report = planned_report(within, result, 0.001)
+    assert report.level is Level.WARN and report.message.startswith('planned, inexact')
+    assert f'{1e3 * error:.3f} mm from L / (N - 1)' in report.message
+    beyond = s.job(3, FramedShape('world', xyz(target)), values(
+        method='scope_inextensible', segment_tolerance=0.99 * error))
+    refusal = s.refusal(beyond, result)
+    assert refusal.level is Level.ERROR and 'beyond segment_tolerance' in refusal.message
+    # Another method's unconverged plan is never sent, whatever the tolerance.
+    other = s.job(4, FramedShape('world', xyz(target)), values(segment_tolerance=0.1))
+    assert s.refusal(other, result).level is Level.ERROR

@@ -25,7 +25,9 @@ import dataclasses
 import time
 
 import numpy as np
+import qdldl
 from scipy.linalg import lapack, solve_banded
+import scipy.sparse as sp
 
 from scope_ros.core.objective import QuadraticForm
 from scope_ros.core.operators import along_cable_transpose, path_laplacian
@@ -39,6 +41,17 @@ MAX_ITERATIONS = 60
 NONMONOTONE = 10
 """A step must bring the squared length errors below the largest of this many last iterates'
 (the non-monotone line search)."""
+
+REGULARISATION = 1e-9
+"""The multipliers' diagonal in the factorised tension step: -this, which makes its KKT system
+quasi-definite (an LDL' exists in any order); refinement on the exact system removes it."""
+
+REFINEMENTS = 2
+"""Refinement steps of the tension step's solution on its exact KKT system."""
+
+SLOW = 0.25
+"""A step that leaves more than this fraction of the squared length error is slow: from then on
+the steps take the segments' tension into their Hessian."""
 
 MAX_HALVINGS = 30
 """Halvings of a step before the refinement stops, not converged (no step improves)."""
@@ -86,6 +99,7 @@ class InextensibleProblem:
     def __init__(self, dims, w_smooth, w_guide):
         N, T, d = self.shape = dims
         self.form = QuadraticForm(dims, w_smooth, w_guide)
+        self._pattern = self._ldl = None        # the tension step's, built on its first use
         n = T - 2
         m = n * (N - 1)
         self._dense = m * 2 * n <= BAND_LIMIT
@@ -108,9 +122,10 @@ class InextensibleProblem:
 
     def _step(self, q, unit, rest, deadline=None):
         """
-        Solve the linearised QP for directions ``unit`` (T-2, N-1, d); return x (T-2, N, d).
+        Solve the linearised QP for directions ``unit`` (T-2, N-1, d); return (x, multipliers).
 
-        None where the deadline passed during the solve (conjugate gradients only).
+        x is (T-2, N, d), the multipliers of the length constraints (T-2, N-1). None where the
+        deadline passed during the solve (conjugate gradients only).
         """
         N, T, d = self.shape
         minus_f = -q.reshape(T - 2, N, d)
@@ -136,7 +151,7 @@ class InextensibleProblem:
                 'linearised length constraints are degenerate')
         lam, _ = lapack.dpbtrs(factor, residual.T.ravel(), lower=0)
         lam = lam.reshape(segments, n).T
-        return self._solve_h(minus_f - _along_transpose(unit, lam))
+        return self._solve_h(minus_f - _along_transpose(unit, lam)), lam
 
     def _tridiagonal_solve(self, v):
         """Return H^-1 v for v of shape (T-2, N, d) by the tridiagonal H_i (no dense inverse)."""
@@ -181,7 +196,7 @@ class InextensibleProblem:
         target = CG_TOLERANCE * float(np.sqrt(np.sum(b * b)))
         for _ in range(CG_MAX_ITERATIONS):
             if float(np.sqrt(np.sum(r * r))) <= target:
-                return self._tridiagonal_solve(minus_f - _along_transpose(unit, lam))
+                return self._tridiagonal_solve(minus_f - _along_transpose(unit, lam)), lam
             if deadline is not None and time.perf_counter() > deadline:
                 return None
             s_p = _along(unit, self._tridiagonal_solve(_along_transpose(unit, p)))
@@ -223,10 +238,11 @@ class InextensibleProblem:
         start, target = trajectory[0], trajectory[-1]
         q = self.form.linear_term(start, target, guide)
         x = trajectory[1:-1].copy()
-        converged = False
+        converged = tense = False
         iterations = 0
         worst, merit = _length_error(x, rest_length)
         merits = [merit]
+        multipliers = None
         for iterations in range(max_iterations + 1):
             if worst <= tolerance:
                 converged = True
@@ -235,10 +251,22 @@ class InextensibleProblem:
                     or (deadline is not None and time.perf_counter() > deadline)):
                 break
             seg = np.diff(x, axis=1)
-            unit = seg / np.maximum(np.linalg.norm(seg, axis=-1), 1e-12)[..., None]
-            mapped = self._step(q, unit, rest_length, deadline)
-            if mapped is None:
+            lengths = np.linalg.norm(seg, axis=-1)
+            unit = seg / np.maximum(lengths, 1e-12)[..., None]
+            # Once the plain steps slow down (a step that leaves more than a quarter of the
+            # squared length error), the segments' tension enters the step's Hessian: the
+            # rate no longer falls as the segments get shorter (docs/method.md, section 7).
+            # Only where the band path runs: the KKT system's factor, like the band, grows
+            # with N T^2 (at N = T = 500 the sparse LU of this system took 4.4 GB).
+            tense = tense or (self._dense and len(merits) > 1
+                              and merits[-1] > SLOW * merits[-2])
+            if tense and multipliers is not None:
+                solved = self._tense_step(q, x, unit, lengths, rest_length, multipliers)
+            else:
+                solved = self._step(q, unit, rest_length, deadline)
+            if solved is None:
                 break
+            mapped, multipliers = solved
             direction = mapped - x
             # The line search, non-monotone: the step is halved until the lengths are better
             # than the worst of the last few iterates' (the plain iteration converges, but not
@@ -256,6 +284,105 @@ class InextensibleProblem:
             merits.append(merit)
         out = np.concatenate([start[None], x, target[None]])
         return Refinement(out, iterations, converged)
+
+    def _tense_step(self, q, x, unit, lengths, rest, multipliers):
+        r"""
+        Solve the linearised QP with the tension of the segments in its Hessian; (x, multipliers).
+
+        The Lagrangian's Hessian is ``H + sum_j lambda_j D_j' (I - u_j u_j') D_j / |e_j|``;
+        the terms of segments in tension (lambda_j > 0) are kept, which keeps the QP convex
+        (the compressed segments' would make it a saddle). The term couples neighbouring
+        nodes along the cable, so the step is the KKT system of ``x`` and the multipliers,
+        sparse and solved by SuperLU, instead of the Schur complement of the plain step.
+        """
+        N, T, d = self.shape
+        n = T - 2
+        pattern = self._kkt_pattern()
+        tension = np.maximum(multipliers, 0.0) / np.maximum(lengths, 1e-12)      # (n, N-1)
+        block = (tension[..., None, None]
+                 * (np.eye(d) - unit[..., :, None] * unit[..., None, :])).ravel()
+        # The blocks at (j, j), (j+1, j+1), (j, j+1), (j+1, j) of each segment, then J and J'.
+        u = unit.ravel()
+        values = np.concatenate([pattern.h_data, block, block, -block, -block, u, -u, u, -u])
+        kkt = pattern.matrix(values, 0.0)
+        size = n * N * d
+        curvature = pattern.matrix(np.concatenate([
+            np.zeros(len(pattern.h_data)), block, block, -block, -block,
+            np.zeros(4 * len(u))]), 0.0)[:size, :size]
+        rhs = np.concatenate([-(q - curvature @ x.ravel()), np.full(n * (N - 1), rest)])
+        # LDL' of the quasi-definite system (the multipliers' zero block made slightly
+        # negative), by qdldl with its fill-reducing ordering kept between steps; two steps of
+        # refinement on the exact system take the regularisation's error out.
+        regularised = pattern.matrix(values, -REGULARISATION)
+        if self._ldl is None:
+            self._ldl = qdldl.Solver(regularised)
+        else:
+            self._ldl.update(regularised)
+        solution = self._ldl.solve(rhs)
+        for _ in range(REFINEMENTS):
+            solution = solution + self._ldl.solve(rhs - kkt @ solution)
+        if not np.all(np.isfinite(solution)):
+            raise np.linalg.LinAlgError('the tension step is singular')
+        return solution[:size].reshape(n, N, d), solution[size:].reshape(n, N - 1)
+
+    def _kkt_pattern(self):
+        """Return the sparsity of the tension step's KKT system (built once per size)."""
+        if self._pattern is None:
+            self._pattern = _KKTPattern.of(self.shape, self.form.H)
+        return self._pattern
+
+
+@dataclasses.dataclass(frozen=True)
+class _KKTPattern:
+    """
+    The tension step's KKT matrix as CSC, its pattern built once.
+
+    Where each of its entries (H, the tension blocks, J, J', the multipliers' diagonal) is
+    summed, so that each step only fills in values.
+    """
+
+    slot: np.ndarray
+    """For each entry, its place in the CSC data (entries on one place are summed)."""
+    indices: np.ndarray
+    indptr: np.ndarray
+    h_data: np.ndarray
+    size: int
+    variables: int
+
+    @classmethod
+    def of(cls, dims, hessian):
+        """Build the pattern for (N, T, d) and SCOPE's Hessian H over the interior steps."""
+        N, T, d = dims
+        n = T - 2
+        variables = n * N * d
+        size = variables + n * (N - 1)
+        h = hessian.tocoo()
+        t, j, a, b = np.meshgrid(np.arange(n), np.arange(N - 1), np.arange(d), np.arange(d),
+                                 indexing='ij')
+
+        def index(node, k):
+            return ((t * N + node) * d + k).ravel()
+
+        tj, jj, kk = np.meshgrid(np.arange(n), np.arange(N - 1), np.arange(d), indexing='ij')
+        constraint = variables + (tj * (N - 1) + jj).ravel()
+        second = ((tj * N + jj + 1) * d + kk).ravel()
+        first = ((tj * N + jj) * d + kk).ravel()
+        diagonal = np.arange(variables, size)
+        rows = np.concatenate([h.row, index(j, a), index(j + 1, a), index(j, a),
+                               index(j + 1, a), constraint, constraint, second, first,
+                               diagonal])
+        cols = np.concatenate([h.col, index(j, b), index(j + 1, b), index(j + 1, b),
+                               index(j, b), second, first, constraint, constraint, diagonal])
+        places, slot = np.unique(cols.astype(np.int64) * size + rows, return_inverse=True)
+        indptr = np.searchsorted(places // size, np.arange(size + 1)).astype(np.int64)
+        return cls(slot.ravel(), (places % size).astype(np.int64), indptr, h.data, size,
+                   variables)
+
+    def matrix(self, values, diagonal):
+        """Return the matrix of the entries' values and the multipliers' diagonal entry."""
+        data = np.bincount(self.slot, np.concatenate(
+            [values, np.full(self.size - self.variables, diagonal)]), len(self.indices))
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.size, self.size))
 
 
 def _along(unit, x):

@@ -9,6 +9,8 @@ words of the reason, which are for people.
 import dataclasses
 import enum
 
+import numpy as np
+
 from scope_ros.core import shapes
 
 
@@ -130,6 +132,19 @@ class PlanResult:
     def length_errors(self):
         """Return the length error of every planned shape, an array of shape (T,)."""
         return shapes.length_error(self.trajectory, self.cable_length)
+
+    @property
+    def segment_error(self):
+        """
+        Return the largest distance (m) of a planned shape's segment from L / (N - 1).
+
+        Over the shapes between start and target (those are as given); 0 with no such shape.
+        """
+        inner = self.trajectory[1:-1]
+        if inner.size == 0:
+            return 0.0
+        rest = self.cable_length / (self.trajectory.shape[1] - 1)
+        return float(np.abs(shapes.segment_lengths(inner) - rest).max())
 
     @property
     def max_length_error(self):

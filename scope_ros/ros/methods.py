@@ -64,6 +64,9 @@ class Methods:
             return self.physical(settings).plan(
                 request.start, request.target, settings.num_steps, **options)
         if settings.method == 'scope_inextensible':
+            # Its last iterate even where it stops short: the session sends it, with a WARN,
+            # when it is within segment_tolerance of exact (Session.refusal).
             return self.planner.plan_inextensible(request.start, request.target,
-                                                  settings.num_steps, **options)
+                                                  settings.num_steps, keep_last=True,
+                                                  **options)
         return self.planner.plan(request.start, request.target, settings.num_steps, **options)

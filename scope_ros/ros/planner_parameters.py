@@ -66,6 +66,10 @@ PARAMETERS = (
          '(m, mean) from every planned shape so far has left its plan (snapped to the '
          'other side, buckled into another mode): the waypoints stop, and once the cable is at '
          'rest it is planned again from there; 0 = not watched', 0.0, 1.0),
+    Spec('segment_tolerance', 0.001, 'scope_inextensible: a refinement that stops short of '
+         'exact lengths (its iteration cap, solver_time_limit) still gives a plan, published '
+         'with a WARN naming its largest segment error if that is at most this (m), refused '
+         'beyond it; 0 = exact plans only', 0.0, 0.1),
     Spec('servo_time_limit', 30.0, 'seconds after the last waypoint within which the cable '
          'must settle and servoing end', 0.1, 600.0),
 )

@@ -18,7 +18,7 @@ import typing
 import numpy as np
 from scope_ros.core import motion, request, shapes
 from scope_ros.core.request import FramedShape
-from scope_ros.core.result import PlanResult
+from scope_ros.core.result import PlanResult, Status
 from scope_ros.core.shapes import ShapeError
 from scope_ros.physical.monitor import Departure, PlanMonitor
 from scope_ros.physical.servo import EndOfPlan, Outcome, ServoSettings
@@ -136,6 +136,12 @@ def result_values(job, result):
             ('compiled', result.compiled), ('warm_start', job.warm_start is not None))
 
 
+def inexact(job, result):
+    """Tell whether a scope_inextensible plan stopped short of exact lengths, shapes kept."""
+    return (job.settings.method == 'scope_inextensible' and result.trajectory is not None
+            and result.status in (Status.NOT_CONVERGED, Status.TIME_LIMIT))
+
+
 def planned_report(job, result, in_node):
     """
     Return the status of a plan sent: OK, or WARN with what the user should know first.
@@ -144,7 +150,12 @@ def planned_report(job, result, in_node):
     where the target is predicted further than the reach tolerance.
     """
     level, message = Level.OK, 'planned'
-    if result.warning:
+    if inexact(job, result):
+        level, message = Level.WARN, (
+            f'planned, inexact: the refinement stopped short ({result.reason}); its largest '
+            f'segment is {1e3 * result.segment_error:.3f} mm from L / (N - 1), within '
+            f'segment_tolerance {1e3 * job.settings.segment_tolerance:.3f} mm')
+    elif result.warning:
         level, message = Level.WARN, f'planned: {result.warning}'
     elif not result.final_error <= job.settings.reach_tolerance:      # NaN: unknown
         level, message = Level.WARN, (
@@ -372,7 +383,13 @@ class PlanningSession:
 
     def refusal(self, job, result):
         """Return the ERROR report of a plan that must not be sent, or None if it may go."""
-        if not result.success:
+        if inexact(job, result) and result.segment_error > job.settings.segment_tolerance:
+            return Report(Level.ERROR, (
+                f'solver failed: {result.status.value}: {result.reason}: its largest segment '
+                f'is {1e3 * result.segment_error:.3f} mm from L / (N - 1), beyond '
+                f'segment_tolerance {1e3 * job.settings.segment_tolerance:.3f} mm'),
+                result_values(job, result))
+        if not result.success and not inexact(job, result):
             return Report(Level.ERROR, f'solver failed: {result.status.value}: {result.reason}',
                           result_values(job, result))
         reason = compression(result, job.settings)

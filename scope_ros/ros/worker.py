@@ -53,6 +53,7 @@ class Settings:
     servo_time_limit: float = 30.0
     recovery_deviation: float = 0.005
     plan_deviation: float = 0.025
+    segment_tolerance: float = 0.001
 
     @classmethod
     def from_values(cls, values):

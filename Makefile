@@ -48,6 +48,7 @@ docs: build
 	$(SETUP) && install/scope_ros/lib/scope_ros/demo --output-dir output/docs-demo
 	cp output/docs-demo/demo_plan.png docs/demo_plan.png
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --scaling --output-dir docs/benchmark
+	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --scaling-methods --output-dir docs/benchmark
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --active-cones --output-dir docs/benchmark
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --physical --output-dir docs/benchmark
 

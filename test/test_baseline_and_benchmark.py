@@ -234,3 +234,23 @@ def test_the_compiled_cvxpy_model_is_dpp_and_a_second_solve_does_not_recompile()
     compiled.plan(*tasks.task('QSW->HSW'), 20, w_guide=0.5)
     assert not compiled.plan(*tasks.task('QSW->L'), 20, w_guide=0.5).compiled
     assert compiled.planner.compilations == 2
+
+
+def test_the_method_scaling_rows_count_plans_and_growth_per_task(tmp_path, monkeypatch):
+    from scope_ros.tools.bench import scaling
+    monkeypatch.setattr(scaling, 'METHOD_SIZES', ((8, 6), (12, 8)))
+    monkeypatch.setattr(scaling, 'METHOD_TASKS', ('QSW->HSW', 'random 1'))
+    monkeypatch.setattr(scaling, 'LARGEST_PHYSICAL', 48)        # scope_physical: 8 x 6 only
+    rows = scaling.run_methods(str(tmp_path), progress=lambda text: None)
+    assert len(rows) == 2 * 2 * 2 + 2 * 2
+    for row in rows:
+        coarse = next(r for r in rows if (r['method'], r['guide'], r['task'], r['N'])
+                      == (row['method'], row['guide'], row['task'], 8))
+        assert row['growth'] == pytest.approx(row['time_s'] / coarse['time_s'])
+        assert row['allowed_growth'] == pytest.approx(2.0 * row['N'] * row['T'] / 48)
+        assert row['planned'] == (row['status'] == 'converged')
+        if row['method'] == 'scope_inextensible' and row['planned']:
+            assert row['segment_error_m'] <= 1e-5
+    table = scaling.methods_markdown(rows)
+    assert '| scope_inextensible | linear | 12 x 8 | 2/2 |' in table
+    assert (tmp_path / 'scaling_methods.csv').exists()

@@ -33,6 +33,9 @@ def parse_args(argv):
                         help='skip the 3D task (the target turned out of the plane)')
     parser.add_argument('--scaling', action='store_true',
                         help='also measure N in {20,50,100,200} x T in {20,50,100}')
+    parser.add_argument('--scaling-methods', action='store_true',
+                        help='scope_inextensible and scope_physical, both guides, at N x T up '
+                        'to 200 x 200: planned counts, times and their growth')
     parser.add_argument('--scaling-only', action='store_true',
                         help='measure only the scaling grid (implies --scaling)')
     parser.add_argument('--ros-latency', action='store_true',
@@ -124,6 +127,11 @@ def main(argv=None):
         from scope_ros.tools.bench import scaling
         publish(args.output_dir, 'scaling',
                 scaling.scaling_markdown(scaling.run_scaling(args.output_dir)), None, machine)
+    elif args.scaling_methods:
+        from scope_ros.tools.bench import scaling
+        rows = scaling.run_methods(args.output_dir)
+        publish(args.output_dir, 'scaling_methods', scaling.methods_markdown(rows), None,
+                machine)
     else:
         paper_comparison(args, machine)
     return 0

@@ -116,6 +116,83 @@ def scaling_markdown(rows):
     return '\n'.join(lines) + '\n'
 
 
+METHOD_SIZES = ((20, 20), (60, 50), (100, 50), (150, 80), (200, 100), (200, 200))
+"""N x T of the method rows: the coarse size the growth is measured against, then finer."""
+
+METHOD_TASKS = tuple(tasks.TASKS) + ('random 0', 'random 1')
+"""The benchmark's four tasks and two random smooth targets (``tasks.random_task``)."""
+
+LARGEST_PHYSICAL = 150 * 80
+"""Largest N x T at which scope_physical is measured (minutes a plan beyond it)."""
+
+
+def _method_task(name, num_points):
+    if name.startswith('random '):
+        return tasks.random_task(int(name.split()[1]), num_points)
+    return tasks.task(name, num_points)
+
+
+def method_point(method, guide, name, num_points, num_steps):
+    """Plan one task with ``method`` (scope_inextensible or scope_physical); return a dict."""
+    from scope_ros.physical import PhysicalPlanner
+    start, target = _method_task(name, num_points)
+    planner = Planner()
+    if method == 'scope_physical':
+        physical = PhysicalPlanner(planner)
+        run = lambda: physical.plan(start, target, num_steps, guide=guide)    # noqa: E731
+    else:
+        run = lambda: planner.plan_inextensible(                               # noqa: E731
+            start, target, num_steps, guide=guide)
+    first, times, result = timed(run, 1)
+    return {'method': method, 'guide': guide, 'task': name, 'N': num_points, 'T': num_steps,
+            'planned': bool(result.success), 'status': result.status.value,
+            'reason': '' if result.success else result.reason,
+            'iterations': int(result.iterations), 'time_s': float(np.median(times)),
+            'segment_error_m': (result.segment_error if result.trajectory is not None
+                                else float('nan'))}
+
+
+def run_methods(output_dir, progress=progress):
+    """Measure scope_inextensible and scope_physical, both guides, at every METHOD_SIZES."""
+    rows = []
+    for method in ('scope_inextensible', 'scope_physical'):
+        for guide in ('angle', 'linear'):
+            for n, t in METHOD_SIZES:
+                if method == 'scope_physical' and n * t > LARGEST_PHYSICAL:
+                    continue
+                for name in METHOD_TASKS:
+                    progress(f'scaling: {method} {guide} {name} N={n} T={t}')
+                    rows.append(method_point(method, guide, name, n, t))
+    for row in rows:
+        coarse = next(r for r in rows if r['method'] == row['method']
+                      and r['guide'] == row['guide'] and r['task'] == row['task']
+                      and (r['N'], r['T']) == METHOD_SIZES[0])
+        row['growth'] = row['time_s'] / coarse['time_s']
+        row['allowed_growth'] = 2.0 * row['N'] * row['T'] / (coarse['N'] * coarse['T'])
+    write_csv(os.path.join(output_dir, 'scaling_methods.csv'), rows)
+    return rows
+
+
+def methods_markdown(rows):
+    """Return the method rows as Markdown: per method, guide and size, planned and times."""
+    lines = ['| method | guide | N x T | planned | time per plan: median / max (ms) '
+             '| iterations: max | growth against 20 x 20: max (allowed 2 NT / 400) '
+             '| not planned |', '|---|---|---|---|---|---|---|---|']
+    groups = dict.fromkeys((r['method'], r['guide'], r['N'], r['T']) for r in rows)
+    for method, guide, n, t in groups:
+        sel = [r for r in rows if (r['method'], r['guide'], r['N'], r['T'])
+               == (method, guide, n, t)]
+        done = [r for r in sel if r['planned']]
+        times = [r['time_s'] for r in sel]
+        failed = '; '.join(f"{r['task']}: {r['reason'][:90]}" for r in sel if not r['planned'])
+        growth = max(r['growth'] for r in sel)
+        lines.append(f'| {method} | {guide} | {n} x {t} | {len(done)}/{len(sel)} '
+                     f'| {ms(float(np.median(times)))} / {ms(max(times))} '
+                     f"| {max(r['iterations'] for r in sel)} "
+                     f"| {growth:.1f}x ({sel[0]['allowed_growth']:.0f}x) | {failed} |")
+    return '\n'.join(lines) + '\n'
+
+
 if __name__ == '__main__':
     from scope_ros.core.blas import limit_blas_threads
     limit_blas_threads()

@@ -279,9 +279,14 @@ def test_a_move_that_departs_from_its_linear_response_is_refused_as_a_branch_jum
     assert search.moved(state, step) is None                      # unpredicted: refused
 
 
-@pytest.mark.parametrize('num_points, guide', [(60, 'angle'), (60, 'linear'), (100, 'linear')])
-def test_fine_random_targets_get_physical_and_scope_plans(num_points, guide):
-    start, target = tasks.random_task(1, num_points)
+@pytest.mark.parametrize('num_points, guide, task', [
+    (60, 'angle', 1), (60, 'linear', 1), (100, 'linear', 1),
+    # The linear guide's own poses lead the rod's Newton astray here: searched from the
+    # angle guide's poses, for the same shapes.
+    (60, 'linear', 'I->S')])
+def test_fine_targets_get_physical_and_scope_plans(num_points, guide, task):
+    start, target = (tasks.task(task, num_points) if isinstance(task, str)
+                     else tasks.random_task(task, num_points))
     result = PhysicalPlanner().plan(start, target, 50, guide=guide)
     assert result.success, result.reason
     assert result.trajectory.shape == (50, num_points, 2)

@@ -158,8 +158,24 @@ class PhysicalPlanner:
             wanted, guess_poses, guess_nodes, kept_directions = seed
         try:
             first = rod.equilibrium(rod.refine(start), rod.poses_of(start))
-            state, search = self._search(rod, first, wanted, target, guess_poses, guess_nodes,
-                                         kept_directions, deadline)
+            try:
+                state, search = self._search(rod, first, wanted, target, guess_poses,
+                                             guess_nodes, kept_directions, deadline)
+            except EquilibriumError:
+                if seed is not None:
+                    raise
+                # The guide's own poses led the rod's Newton astray: the other guide's poses
+                # turn the wrists differently; the same shapes are searched from them.
+                other = self.planner.plan_inextensible(
+                    start, target, num_steps, OTHER_GUIDE[guide], w_smooth, w_guide,
+                    cable_length=cable_length, time_limit=time_limit,
+                    tolerance=REFERENCE_TOLERANCE, max_iterations=REFERENCE_ITERATIONS,
+                    keep_last=True)
+                if other.trajectory is None:
+                    raise
+                state, search = self._search(rod, first, wanted, target,
+                                             initial_poses(other.trajectory), None,
+                                             kept_directions, deadline)
             if state is None:
                 return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit', compiled)
             fold, followed, reached = self.check(rod, state)

@@ -134,3 +134,21 @@ def test_the_tension_step_solves_its_kkt_system_as_an_independent_solver_does():
     np.testing.assert_allclose(stepped.ravel(), expected[:n * N * d], rtol=0,
                                atol=1e-9 * scale)
     np.testing.assert_allclose(lam.ravel(), expected[n * N * d:], rtol=0, atol=1e-9 * scale)
+
+
+def test_a_tension_step_that_fails_leaves_its_iteration_to_the_plain_step(monkeypatch):
+    start, target = tasks.random_task(4, 60)
+    guide = guides.angle(start, target, 50)
+    first = core.plan(start, target, 50, guide=guide)
+    problem = inextensible.InextensibleProblem((60, 50, 2), 1.0, 0.1)
+    tried, plain, step = [], [], problem._step
+
+    def failing(*args, **kwargs):
+        tried.append(1)
+        raise np.linalg.LinAlgError('a factorisation that failed')
+
+    monkeypatch.setattr(problem, '_tense_step', failing)
+    monkeypatch.setattr(problem, '_step', lambda *a, **k: plain.append(1) or step(*a, **k))
+    refined = problem.refine(first.trajectory, guide, shapes.length(start) / 59,
+                             max_iterations=12)
+    assert refined.iterations == 12 and len(plain) == 12 and len(tried) > 0

@@ -49,6 +49,9 @@ quasi-definite (an LDL' exists in any order); refinement on the exact system rem
 REFINEMENTS = 2
 """Refinement steps of the tension step's solution on its exact KKT system."""
 
+TENSION_RESIDUAL = 1e-8
+"""Largest residual of the tension step's solution, relative to its right-hand side's."""
+
 SLOW = 0.25
 """A step that leaves more than this fraction of the squared length error is slow: from then on
 the steps take the segments' tension into their Hessian."""
@@ -260,9 +263,13 @@ class InextensibleProblem:
             # with N T^2 (at N = T = 500 the sparse LU of this system took 4.4 GB).
             tense = tense or (self._dense and len(merits) > 1
                               and merits[-1] > SLOW * merits[-2])
+            solved = None
             if tense and multipliers is not None:
-                solved = self._tense_step(q, x, unit, lengths, rest_length, multipliers)
-            else:
+                try:
+                    solved = self._tense_step(q, x, unit, lengths, rest_length, multipliers)
+                except np.linalg.LinAlgError:
+                    solved = None           # this iteration takes the plain step instead
+            if solved is None:
                 solved = self._step(q, unit, rest_length, deadline)
             if solved is None:
                 break
@@ -293,7 +300,8 @@ class InextensibleProblem:
         the terms of segments in tension (lambda_j > 0) are kept, which keeps the QP convex
         (the compressed segments' would make it a saddle). The term couples neighbouring
         nodes along the cable, so the step is the KKT system of ``x`` and the multipliers,
-        sparse and solved by SuperLU, instead of the Schur complement of the plain step.
+        sparse and factorised by qdldl (LDL'), instead of the Schur complement of the plain step.
+        A system it does not solve (LinAlgError) leaves that iteration to the plain step.
         """
         N, T, d = self.shape
         n = T - 2
@@ -321,8 +329,11 @@ class InextensibleProblem:
         solution = self._ldl.solve(rhs)
         for _ in range(REFINEMENTS):
             solution = solution + self._ldl.solve(rhs - kkt @ solution)
-        if not np.all(np.isfinite(solution)):
-            raise np.linalg.LinAlgError('the tension step is singular')
+        # qdldl does not report a failed factorisation: the residual on the exact system does.
+        residual = np.linalg.norm(rhs - kkt @ solution)
+        if not residual <= TENSION_RESIDUAL * max(np.linalg.norm(rhs), 1.0):
+            raise np.linalg.LinAlgError(f'the tension step did not solve its system '
+                                        f'(residual {residual:.1e})')
         return solution[:size].reshape(n, N, d), solution[size:].reshape(n, N - 1)
 
     def _kkt_pattern(self):

@@ -27,6 +27,10 @@ def _guide(guide, start, target, num_steps):
     return np.asarray(guide, dtype=float)
 
 
+REFINEMENT_CACHE = 4
+"""How many sizes' inextensible refinements a planner keeps."""
+
+
 class Planner:
     """
     Plans with SCOPE, keeping one :class:`ScopeProblem` (and refinement) per size and weights.
@@ -107,9 +111,14 @@ class Planner:
         N, d = first.trajectory.shape[1:]
         key = ((N, num_steps, d), float(w_smooth), float(w_guide))
         with self._lock:
-            refinement = self._refinements.get(key)
+            refinement = self._refinements.pop(key, None)
             if refinement is None:
-                refinement = self._refinements[key] = InextensibleProblem(*key)
+                refinement = InextensibleProblem(*key)
+                # Each keeps its H^-1 blocks and, once used, the tension step's factor (0.1-0.5
+                # GB at N x T = 200 x 200): the least recently used go first.
+                while len(self._refinements) >= REFINEMENT_CACHE:
+                    self._refinements.pop(next(iter(self._refinements)))
+            self._refinements[key] = refinement
             rest = first.cable_length / (N - 1)
             deadline = None if time_limit is None else began + float(time_limit)
 
@@ -141,7 +150,9 @@ class Planner:
                           segment_length=first.segment_length,
                           solve_path=f'{first.solve_path}+inextensible({refined.iterations})',
                           compiled=first.compiled, iterations=refined.iterations,
-                          final_error=0.0 if refined.converged else float('nan'))
+                          # Start and target stay hard: a kept last iterate ends on it too.
+                          final_error=(0.0 if refined.converged or keep_last
+                                       else float('nan')))
 
 
 _DEFAULT = Planner()

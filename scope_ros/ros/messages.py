@@ -87,8 +87,9 @@ def direction_quaternions(directions):
 def _half_angle(x, y, norm):
     """Return (cos, sin) of half the angle atan2(y, x), ``norm`` = hypot(x, y)."""
     with np.errstate(invalid='ignore', divide='ignore'):
-        cosine = np.clip(np.where(norm > 0.0, x / norm, 1.0), -1.0, 1.0)
-        sine = np.where(norm > 0.0, np.abs(y) / norm, 0.0)
+        # A zero direction is the identity; a NaN one stays NaN (bad input is not hidden).
+        cosine = np.clip(np.where(norm == 0.0, 1.0, x / norm), -1.0, 1.0)
+        sine = np.where(norm == 0.0, 0.0, np.abs(y) / norm)
         # The larger of the two half-angle values is exact to rounding; the smaller, taken
         # the same way, would lose digits to 1 -+ cos, so it comes from sin = 2 sin/2 cos/2.
         big = np.sqrt(0.5 * (1.0 + np.abs(cosine)))

@@ -383,7 +383,7 @@ class PlanningSession:
 
     def refusal(self, job, result):
         """Return the ERROR report of a plan that must not be sent, or None if it may go."""
-        if inexact(job, result) and result.segment_error > job.settings.segment_tolerance:
+        if inexact(job, result) and not result.segment_error <= job.settings.segment_tolerance:
             return Report(Level.ERROR, (
                 f'solver failed: {result.status.value}: {result.reason}: its largest segment '
                 f'is {1e3 * result.segment_error:.3f} mm from L / (N - 1), beyond '

@@ -305,6 +305,7 @@ class InextensibleProblem:
         """
         N, T, d = self.shape
         n = T - 2
+        size = n * N * d
         pattern = self._kkt_pattern()
         tension = np.maximum(multipliers, 0.0) / np.maximum(lengths, 1e-12)      # (n, N-1)
         block = (tension[..., None, None]
@@ -312,25 +313,28 @@ class InextensibleProblem:
         # The blocks at (j, j), (j+1, j+1), (j, j+1), (j+1, j) of each segment, then J and J'.
         u = unit.ravel()
         values = np.concatenate([pattern.h_data, block, block, -block, -block, u, -u, u, -u])
-        kkt = pattern.matrix(values, 0.0)
-        size = n * N * d
-        curvature = pattern.matrix(np.concatenate([
-            np.zeros(len(pattern.h_data)), block, block, -block, -block,
-            np.zeros(4 * len(u))]), 0.0)[:size, :size]
-        rhs = np.concatenate([-(q - curvature @ x.ravel()), np.full(n * (N - 1), rest)])
+        # The step's right-hand side would be -(q - K x) with K the tension blocks; K x is zero,
+        # since each block projects out its own segment's direction (I - u u') e = 0.
+        rhs = np.concatenate([-q, np.full(n * (N - 1), rest)])
         # LDL' of the quasi-definite system (the multipliers' zero block made slightly
         # negative), by qdldl with its fill-reducing ordering kept between steps; two steps of
         # refinement on the exact system take the regularisation's error out.
         regularised = pattern.matrix(values, -REGULARISATION)
+
+        def exact_residual(solution):
+            residual = rhs - regularised @ solution
+            residual[size:] -= REGULARISATION * solution[size:]
+            return residual
+
         if self._ldl is None:
             self._ldl = qdldl.Solver(regularised)
         else:
             self._ldl.update(regularised)
         solution = self._ldl.solve(rhs)
         for _ in range(REFINEMENTS):
-            solution = solution + self._ldl.solve(rhs - kkt @ solution)
+            solution = solution + self._ldl.solve(exact_residual(solution))
         # qdldl does not report a failed factorisation: the residual on the exact system does.
-        residual = np.linalg.norm(rhs - kkt @ solution)
+        residual = np.linalg.norm(exact_residual(solution))
         if not residual <= TENSION_RESIDUAL * max(np.linalg.norm(rhs), 1.0):
             raise np.linalg.LinAlgError(f'the tension step did not solve its system '
                                         f'(residual {residual:.1e})')

@@ -142,13 +142,17 @@ class PhysicalPlanner:
                 failure(status, reason, cable_length, cable_length / (len(start) - 1),
                         time.perf_counter() - began, 'scope_physical'), compiled=compiled)
 
+        def refined(name):
+            """Return SCOPE refined towards exact lengths with a guide: the rod's reference."""
+            return self.planner.plan_inextensible(
+                start, target, num_steps, name, w_smooth, w_guide, cable_length=cable_length,
+                time_limit=time_limit, tolerance=REFERENCE_TOLERANCE,
+                max_iterations=REFERENCE_ITERATIONS, keep_last=True)
+
         seed = self._seed(warm_start, num_steps, start.shape)
         compiled, kept_directions, search = False, None, 0
         if seed is None:
-            reference = self.planner.plan_inextensible(
-                start, target, num_steps, guide, w_smooth, w_guide, cable_length=cable_length,
-                time_limit=time_limit, tolerance=REFERENCE_TOLERANCE,
-                max_iterations=REFERENCE_ITERATIONS, keep_last=True)
+            reference = refined(guide)
             if reference.trajectory is None:
                 return failed(reference.status,
                               f'the reference SCOPE plan failed: {reference.reason}')
@@ -166,11 +170,7 @@ class PhysicalPlanner:
                     raise
                 # The guide's own poses led the rod's Newton astray: the other guide's poses
                 # turn the wrists differently; the same shapes are searched from them.
-                other = self.planner.plan_inextensible(
-                    start, target, num_steps, OTHER_GUIDE[guide], w_smooth, w_guide,
-                    cable_length=cable_length, time_limit=time_limit,
-                    tolerance=REFERENCE_TOLERANCE, max_iterations=REFERENCE_ITERATIONS,
-                    keep_last=True)
+                other = refined(OTHER_GUIDE[guide])
                 if other.trajectory is None:
                     raise
                 state, search = self._search(rod, first, wanted, target,
@@ -183,11 +183,7 @@ class PhysicalPlanner:
                 # The guide's own shapes led the cable to a branch it leaves. The other
                 # guide's poses turn the wrists differently at the start: search from them,
                 # for the same shapes.
-                other = self.planner.plan_inextensible(
-                    start, target, num_steps, OTHER_GUIDE[guide], w_smooth, w_guide,
-                    cable_length=cable_length, time_limit=time_limit,
-                    tolerance=REFERENCE_TOLERANCE, max_iterations=REFERENCE_ITERATIONS,
-                    keep_last=True)
+                other = refined(OTHER_GUIDE[guide])
                 if other.trajectory is not None:
                     retry, iterations = self._search(rod, first, wanted, target,
                                                      initial_poses(other.trajectory), None,

@@ -43,8 +43,8 @@ def test_the_banded_schur_step_equals_the_conjugate_gradient_step(monkeypatch):
     dense = core.Planner().plan_inextensible(start, target, 9)
     assert ran['band'] > 0 and ran['cg'] == 0
     ran.clear()
-    monkeypatch.setattr(inextensible, 'BAND_LIMIT', 0)
-    sparse = core.Planner().plan_inextensible(start, target, 9)
+    sparse = core.Planner().plan_inextensible(
+        start, target, 9, step_backend=inextensible.StepBackend.CONJUGATE_GRADIENT)
     assert ran['cg'] > 0 and ran['band'] == 0
     assert dense.success and sparse.success
     # Each stops within SEGMENT_TOLERANCE of the lengths: judged at ten times that.
@@ -67,10 +67,10 @@ def test_a_refinement_that_cannot_converge_is_a_failure(monkeypatch):
 def test_conjugate_gradients_stop_at_the_deadline_within_a_step(monkeypatch):
     # A clock that ticks once per reading: the deadline passes inside the first step's
     # conjugate gradients, which must stop there rather than finish the step.
-    monkeypatch.setattr(inextensible, 'BAND_LIMIT', 0)
     start, target = tasks.task('U->QSW', 12)
     first = core.plan(start, target, 9)
-    problem = inextensible.InextensibleProblem((12, 9, 2), 1.0, 0.1)
+    problem = inextensible.InextensibleProblem((12, 9, 2), 1.0, 0.1,
+                                               inextensible.StepBackend.CONJUGATE_GRADIENT)
     ticks = iter(range(1000))
     monkeypatch.setattr(inextensible, 'time', types.SimpleNamespace(
         perf_counter=lambda: float(next(ticks))))

@@ -22,7 +22,9 @@ search on the segments' length errors keeps the iteration from running away
 """
 
 import dataclasses
+import enum
 import time
+import typing
 
 import numpy as np
 import qdldl
@@ -70,6 +72,31 @@ CG_MAX_ITERATIONS = 5000
 """Conjugate-gradient iterations before a step is a failure (about 200 at N = T = 500)."""
 
 
+class StepBackend(enum.Enum):
+    """How a refinement step's linearised QP is solved (its tension step is always qdldl's)."""
+
+    BAND = 'band'
+    """The Schur complement's band, factorised by LAPACK's banded Cholesky."""
+    CONJUGATE_GRADIENT = 'conjugate_gradient'
+    """Preconditioned conjugate gradients on the Schur complement (no band kept)."""
+
+    @classmethod
+    def for_size(cls, num_points, num_steps):
+        """Return the band where it fits in BAND_LIMIT entries, else conjugate gradients."""
+        n = num_steps - 2
+        return cls.BAND if n * (num_points - 1) * 2 * n <= BAND_LIMIT else cls.CONJUGATE_GRADIENT
+
+
+class BandIndex(typing.NamedTuple):
+    """Where the Schur complement's blocks go in LAPACK's upper band storage."""
+
+    rows_diagonal: np.ndarray
+    columns_diagonal: np.ndarray
+    pick: tuple
+    rows_off: np.ndarray
+    columns_off: np.ndarray
+
+
 @dataclasses.dataclass
 class Refinement:
     """
@@ -95,17 +122,18 @@ class InextensibleProblem:
     """
     The refinement for one size (N, T, d) and weights, built once and reused between plans.
 
-    Its arguments are :class:`scope_ros.core.objective.QuadraticForm`'s: (N, T, d) and the weights.
+    Its arguments are :class:`scope_ros.core.objective.QuadraticForm`'s: (N, T, d) and the
+    weights, and the :class:`StepBackend` (by default the band where it fits).
 
     """
 
-    def __init__(self, dims, w_smooth, w_guide):
+    def __init__(self, dims, w_smooth, w_guide, backend=None):
         N, T, d = self.shape = dims
         self.form = QuadraticForm(dims, w_smooth, w_guide)
         self._pattern = self._ldl = None        # the tension step's, built on its first use
         n = T - 2
-        m = n * (N - 1)
-        self._dense = m * 2 * n <= BAND_LIMIT
+        self.backend = backend or StepBackend.for_size(N, T)
+        self._dense = self.backend is StepBackend.BAND
         # H_i = 2 (w1 Lap + w2_i I): the guided nodes' and the two end nodes', tridiagonal.
         self._tridiagonal = [_tridiagonal(n, w_smooth, weight) for weight in (w_guide, 0.0)]
         if self._dense:
@@ -143,7 +171,9 @@ class InextensibleProblem:
         off = -inv[1:-1] * np.einsum('tjk,sjk->jts', unit[:, :-1], unit[:, 1:])
         n, segments = T - 2, N - 1
         # Block tridiagonal in segment-major order: a band of 2n - 1 super-diagonals.
-        rows_d, cols_d, pick, rows_o, cols_o = self._band_index
+        index = self._band_index
+        rows_d, cols_d, pick = index.rows_diagonal, index.columns_diagonal, index.pick
+        rows_o, cols_o = index.rows_off, index.columns_off
         band = np.zeros((2 * n, segments * n))
         band[rows_d, cols_d] = diagonal[:, pick[0], pick[1]].ravel()
         band[rows_o, cols_o] = off.ravel()
@@ -431,7 +461,7 @@ def _length_error(x, rest_length):
 
 def _schur_band_index(segments, n):
     """
-    Return where the Schur complement's blocks go in LAPACK's upper band storage.
+    Return the :class:`BandIndex`: where the Schur complement's blocks go in the band.
 
     Row and column (j, t) is j n + t; block (j, j) is stored on and above the diagonal, block
     (j, j + 1) entirely above it, 2n - 1 super-diagonals in all.
@@ -445,4 +475,4 @@ def _schur_band_index(segments, n):
     k = np.arange(segments - 1)[:, None, None]
     rows_o = np.broadcast_to(u + t - n - s, (segments - 1, n, n)).ravel()
     cols_o = ((k + 1) * n + s).ravel()
-    return rows_d, cols_d, (upper_t, upper_s), rows_o, cols_o
+    return BandIndex(rows_d, cols_d, (upper_t, upper_s), rows_o, cols_o)

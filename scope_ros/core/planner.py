@@ -12,7 +12,8 @@ import time
 import numpy as np
 
 from scope_ros.core import guides, shapes
-from scope_ros.core.inextensible import InextensibleProblem, MAX_ITERATIONS, SEGMENT_TOLERANCE
+from scope_ros.core.inextensible import (InextensibleProblem, MAX_ITERATIONS, SEGMENT_TOLERANCE,
+                                         StepBackend)
 from scope_ros.core.problem import ScopeProblem
 from scope_ros.core.result import failure, PlanResult, Status
 
@@ -92,13 +93,16 @@ class Planner:
     def plan_inextensible(self, start, target, num_steps, guide='linear', w_smooth=1.0,
                           w_guide=0.1, segment_length=None, cable_length=None,
                           warm_start=None, time_limit=None, tolerance=SEGMENT_TOLERANCE,
-                          max_iterations=MAX_ITERATIONS, keep_last=False, **solver_options):
+                          max_iterations=MAX_ITERATIONS, keep_last=False, step_backend=None,
+                          **solver_options):
         """
         Plan with SCOPE, then refine until every segment is L / (N - 1); see :func:`plan`.
 
         ``max_iterations`` bounds the refinement; with ``keep_last`` a refinement that stops
         short of ``tolerance`` (its cap or its time limit) still returns its last iterate, its
         status NOT_CONVERGED or TIME_LIMIT: a plan that guides another need not be exact.
+        ``step_backend`` (a :class:`~scope_ros.core.inextensible.StepBackend`) chooses how its
+        steps are solved; by default the band where it fits.
         """
         began = time.perf_counter()
         start = np.asarray(start, dtype=float)
@@ -109,7 +113,8 @@ class Planner:
         if not first.success:
             return first
         N, d = first.trajectory.shape[1:]
-        key = ((N, num_steps, d), float(w_smooth), float(w_guide))
+        key = ((N, num_steps, d), float(w_smooth), float(w_guide),
+               step_backend or StepBackend.for_size(N, num_steps))
         with self._lock:
             refinement = self._refinements.pop(key, None)
             if refinement is None:

@@ -72,7 +72,7 @@ def at_rest_within(target, tolerance):
             return False
         last, previous = (messages.path_to_points(p)[:, :2] for p in paths[-2:])
         return (last.shape == target.shape and np.array_equal(last, previous)
-                and shapes.shape_error(last, target)[1] <= tolerance)
+                and shapes.shape_error(last, target).worst <= tolerance)
     return check
 
 
@@ -147,7 +147,7 @@ class GatedSolver:
     """
 
     def __init__(self, hold=lambda job: True):
-        from scope_ros.ros.methods import Methods
+        from scope_ros.planning.methods import Methods
         self.methods = Methods()
         self.hold = hold
         self.held = Collector()

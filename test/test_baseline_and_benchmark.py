@@ -59,7 +59,7 @@ def test_the_baseline_reaches_the_target_within_its_stopping_tolerance():
           f'final error mean {1e3 * mean:.2f} mm, max {1e3 * worst:.2f} mm')
     assert result.converged and mean < energy_method.STOP_MEAN_ERROR
     # Not a trivial pass: the start is far from the target.
-    assert shapes.shape_error(start, target)[0] > 20 * energy_method.STOP_MEAN_ERROR
+    assert shapes.shape_error(start, target).mean > 20 * energy_method.STOP_MEAN_ERROR
     planned = baseline.plan(start, target, 7)
     assert planned.status is Status.CONVERGED and planned.trajectory.shape == (7, 10, 2)
     np.testing.assert_array_equal(planned.trajectory[-1], result.states[-1])
@@ -159,7 +159,9 @@ def test_the_benchmark_smoke_run_writes_its_table_csv_and_figures(tmp_path, caps
         (task, method, loop) for task in ('QSW->HSW', 'U->QSW')
         for method in ('SCOPE (linear guide)', 'scope_physical (angle guide)')
         for loop in ('open', 'closed')]
-    assert all(int(r['replans']) == 3 for r in loops if r['loop'] == 'closed')
+    # One replan a step from the first step the cable has gone to (not from step 0), none with
+    # one step to go: two of T = 6.
+    assert all(int(r['replans']) == 2 for r in loops if r['loop'] == 'closed')
     # Executability is measured on MuJoCo's cable, planar tasks: SCOPE's shapes are not a
     # cable's, and scope_physical's are (within the issue's millimetre, the end within 0.5 mm
     # of its prediction).
@@ -236,12 +238,11 @@ def test_the_compiled_cvxpy_model_is_dpp_and_a_second_solve_does_not_recompile()
     assert compiled.planner.compilations == 2
 
 
-def test_the_method_scaling_rows_count_plans_and_growth_per_task(tmp_path, monkeypatch):
+def test_the_method_scaling_rows_count_plans_and_growth_per_task(tmp_path):
     from scope_ros.tools.bench import scaling
-    monkeypatch.setattr(scaling, 'METHOD_SIZES', ((8, 6), (12, 8)))
-    monkeypatch.setattr(scaling, 'METHOD_TASKS', ('QSW->HSW', 'random 1'))
-    monkeypatch.setattr(scaling, 'LARGEST_PHYSICAL', 48)        # scope_physical: 8 x 6 only
-    rows = scaling.run_methods(str(tmp_path), progress=lambda text: None)
+    rows = scaling.run_methods(str(tmp_path), progress=lambda text: None,
+                               sizes=((8, 6), (12, 8)), cases=('QSW->HSW', 'random 1'),
+                               largest_physical=48)        # scope_physical: 8 x 6 only
     assert len(rows) == 2 * 2 * 2 + 2 * 2
     for row in rows:
         coarse = next(r for r in rows if (r['method'], r['guide'], r['task'], r['N'])

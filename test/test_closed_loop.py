@@ -6,10 +6,11 @@ import pytest
 from rclpy.parameter import Parameter
 from scope_ros import core
 from scope_ros.core import shapes
+from scope_ros.core.poses import GripperPoses
 from scope_ros.ros import messages
 from scope_ros.ros.mock_gripper_node import MockGripperNode
 from scope_ros.sim import tasks
-from scope_ros.sim.cable_model import ElasticRod, GripperPose
+from scope_ros.sim.cable_model import ElasticRod
 
 
 def test_the_mock_gripper_is_driven_to_the_target_along_the_streamed_waypoints(ros):
@@ -31,7 +32,7 @@ def test_the_mock_gripper_is_driven_to_the_target_along_the_streamed_waypoints(r
     # The plan ends where the cable ended: the mock took the planned shapes, not a shortcut,
     # at the cable's own length (the target is 1 µm shorter than the cable).
     np.testing.assert_array_equal(final[[0, -1]], plan[-1, [0, -1]])
-    assert shapes.shape_error(final, plan[-1])[1] < 1e-5
+    assert shapes.shape_error(final, plan[-1]).worst < 1e-5
     # SCOPE's shapes are up to 1 cm shorter than the cable: the ideal cable is not.
     assert shapes.length(plan).min() < shapes.length(start) - 5e-3
     lengths = [shapes.length(messages.path_to_points(m)) for m in loop.current.messages]
@@ -50,12 +51,12 @@ def rod_made_shapes(num_points=20):
     """Return a slightly bowed start and a target that the elastic rod itself reaches."""
     rod = ElasticRod(np.column_stack([np.linspace(0.0, 0.7, num_points), np.zeros(num_points)]))
     for s in np.linspace(0.0, 1.0, 10)[1:]:      # bow it a little: a straight rod is unstable
-        rod.update(GripperPose(np.array([0.02 * s, 0.0]), 0.25 * s),
-                   GripperPose(np.array([0.7 - 0.02 * s, 0.0]), -0.25 * s))
+        rod.update(GripperPoses.planar([[0.02 * s, 0.0], [0.7 - 0.02 * s, 0.0]],
+                                       [0.25 * s, -0.25 * s]))
     start = rod.shape
     for s in np.linspace(0.0, 1.0, 30)[1:]:
-        rod.update(GripperPose(np.array([0.02 + 0.1 * s, 0.03 * s]), 0.25 + 0.5 * s),
-                   GripperPose(np.array([0.68 - 0.1 * s, 0.08 * s]), -0.25 - 0.3 * s))
+        rod.update(GripperPoses.planar([[0.02 + 0.1 * s, 0.03 * s], [0.68 - 0.1 * s, 0.08 * s]],
+                                       [0.25 + 0.5 * s, -0.25 - 0.3 * s]))
     return start, rod.shape
 
 
@@ -142,19 +143,19 @@ def test_scope_physical_closed_loop_brings_the_rod_where_it_planned(ros):
     seen = len(loop.current.messages)
     assert loop.current.wait_for(lambda msgs: len(msgs) >= seen + 5)
     final = loop.shape()
-    reached = shapes.shape_error(final, target)[0]
+    reached = shapes.shape_error(final, target).mean
     print(f'scope_physical closed loop on the rod: {planner.replans} replans (last '
           f'{1e3 * planner.replan_latency:.1f} ms); rest {1e3 * reached:.2f} mm (mean) from '
           f'the target, planned {1e3 * planner.plan.final_error:.2f} mm; first plan '
-          f'{1e3 * shapes.shape_error(first[-1], target)[0]:.2f} mm')
+          f'{1e3 * shapes.shape_error(first[-1], target).mean:.2f} mm')
     assert planner.replans >= 3
-    predicted = [shapes.shape_error(messages.trajectory_from_msg(m)[0][-1], target)[0]
+    predicted = [shapes.shape_error(messages.trajectory_from_msg(m)[0][-1], target).mean
                  for m in loop.plans.messages]
     print('predicted final errors, plan by plan (mm):', np.round(1e3 * np.array(predicted), 2))
     # Replanned from shapes measured mid-motion, the cable still comes to rest as close to the
     # target as the first plan predicted, within half a millimetre, and within the 5 mm the
     # planner warns beyond.
-    first_predicted = shapes.shape_error(first[-1], target)[0]
+    first_predicted = shapes.shape_error(first[-1], target).mean
     assert reached <= first_predicted + 5e-4
     assert reached <= planner.param('reach_tolerance')
 
@@ -191,7 +192,7 @@ def test_the_mock_on_mujoco_runs_a_physical_plan_to_the_rest_shape_it_planned(ro
     start, target = tasks.task('QSW->HSW')
     assert loop.current.wait_for()
     # The mock placed its cable in the QSW and let it settle: a rest shape near it.
-    assert shapes.shape_error(loop.shape(), start)[0] < 1e-3
+    assert shapes.shape_error(loop.shape(), start).mean < 1e-3
     loop.send(planner, target)
     assert loop.plans.wait_for()
     assert wait_until(lambda: planner.plans == 1 and not planner.streaming, timeout=60.0)
@@ -208,13 +209,13 @@ def test_the_mock_on_mujoco_runs_a_physical_plan_to_the_rest_shape_it_planned(ro
                 and max(np.abs(x - last[-1]).max() for x in last) < 5e-5)
     assert loop.current.wait_for(at_rest, timeout=60.0), 'the cable did not come to rest'
     final = loop.shape()
-    print(f'MuJoCo mock: rest {1e3 * shapes.shape_error(final, planned)[0]:.3f} mm (mean) '
-          f'from the planned last shape, {1e3 * shapes.shape_error(final, target)[0]:.2f} mm '
+    print(f'MuJoCo mock: rest {1e3 * shapes.shape_error(final, planned).mean:.3f} mm (mean) '
+          f'from the planned last shape, {1e3 * shapes.shape_error(final, target).mean:.2f} mm '
           f'from the target (planned {1e3 * planner.plan.final_error:.2f} mm)')
     # Moved at a step every 0.2 s, not settled between, MuJoCo's cable comes to rest 0.4 mm
     # (max) from the planner's last equilibrium here (docs/testing.md: how far such a run
     # may end from a settled one).
-    assert shapes.shape_error(final, planned)[1] <= 2e-3
+    assert shapes.shape_error(final, planned).worst <= 2e-3
 
 
 def test_the_tracker_noise_is_as_set_and_seeded():
@@ -260,7 +261,7 @@ def test_a_cable_that_buckled_into_the_wrong_mode_is_planned_out_of_it(ros):
     # correct. The planner sees it leave the plan while it runs, stops the waypoints, plans
     # again from the W once it is at rest, to the same target, runs that plan, then servoes.
     from helpers import status_values
-    from scope_ros.ros.session import RECOVERIES
+    from scope_ros.planning.ending import RECOVERIES
     # The W forms over the last steps and passes 25 mm from the plan before they end
     # (docs/planning-methods.md); plan_deviation below that, with a margin for timing.
     planner, mock, loop, outcomes = table_loop(ros, 'recovery_loop_test', 0.2, 1.0,
@@ -270,13 +271,13 @@ def test_a_cable_that_buckled_into_the_wrong_mode_is_planned_out_of_it(ros):
     loop.send(planner, target)
     assert outcomes.wait_for(timeout=150.0), 'no outcome status'
     values = status_values(outcomes.messages[0])
-    true = shapes.shape_error(mock.sim.model.shape, target)[0]
+    true = shapes.shape_error(mock.sim.model.shape, target).mean
     print(f'wrong mode: {outcomes.messages[0].message}; plans {planner.plans}; true '
           f'{1e3 * true:.2f} mm')
     # The plan, one from the W, and (jerked again, it may buckle again) at most one more.
     assert 2 <= planner.plans <= 1 + RECOVERIES
     # Seen while the plan ran (not only once the cable rested): its waypoints stopped early.
-    assert planner.session.departures >= 1
+    assert planner.loop.counts.departures >= 1
     assert float(values['observed_final_error_m']) <= 5e-3 and true <= 5e-3
 
 
@@ -301,7 +302,7 @@ def test_on_a_table_the_planner_servoes_the_cable_to_a_target_open_loop_misses(r
     # target as observed (filtered), and truly (the simulated cable, without the noise).
     open_loop = float(values['open_loop_error_m'])
     final = float(values['observed_final_error_m'])
-    true = shapes.shape_error(mock.sim.model.shape, target)[0]
+    true = shapes.shape_error(mock.sim.model.shape, target).mean
     print(f'open loop {1e3 * open_loop:.2f} mm, servoed {1e3 * final:.2f} mm observed, '
           f'{1e3 * true:.2f} mm true')
     assert open_loop > 1e-3 and int(values['corrections']) > 0

@@ -11,6 +11,9 @@ pytestmark = pytest.mark.numeric
 
 STEP_NS = 100_000_000
 
+UPRIGHT = [0.0, 0.0, 0.0, 1.0]
+"""A gripper's orientation unturned (x, y, z, w)."""
+
 
 def plan_and_sim(max_speed=10.0):
     # A plan that moves the cable without changing its length: the ideal cable takes each
@@ -24,7 +27,7 @@ def plan_and_sim(max_speed=10.0):
 def send(sim, trajectory, k, stamp_ns=0):
     for j, side in enumerate(SIDES):
         node = 0 if j == 0 else -1
-        sim.add_waypoint(side, trajectory[k, node], 0.0, stamp_ns + k * STEP_NS)
+        sim.add_waypoint(side, trajectory[k, node], UPRIGHT, stamp_ns + k * STEP_NS)
 
 
 def test_shape_at_interpolates_between_steps():
@@ -50,9 +53,9 @@ def test_grippers_move_at_their_bounded_speed_and_the_cable_keeps_pace():
     trajectory, sim = plan_and_sim(max_speed=0.01)
     sim.set_plan(trajectory, 0, np.arange(5) * 0.1)
     send(sim, trajectory, 1)
-    before = sim.poses[SIDES[1]].position.copy()
+    before = sim.grippers[SIDES[1]].position.copy()
     sim.advance(1.0)
-    moved = np.linalg.norm(sim.poses[SIDES[1]].position - before)
+    moved = np.linalg.norm(sim.grippers[SIDES[1]].position - before)
     assert moved == pytest.approx(0.01)
     # Each gripper covered 1 cm of its way to step 1; the cable keeps pace with the slower.
     ways = np.linalg.norm(trajectory[1, [0, -1]] - trajectory[0, [0, -1]], axis=1)
@@ -139,7 +142,7 @@ def test_a_waypoint_outside_the_workspace_is_clamped_with_a_warning():
     for k in range(5):
         send(sim, trajectory, k)
         sim.advance(0.1)
-    right = sim.poses[SIDES[1]].position
+    right = sim.grippers[SIDES[1]].position
     assert trajectory[-1, -1, 0] > 0.7 and right[0] == 0.7       # the target was out of reach
     assert any('right_gripper waypoint' in w and 'outside the workspace' in w
                for w in sim.warnings)
@@ -152,8 +155,8 @@ def test_a_waypoint_beyond_the_speed_limit_is_followed_at_the_limit_with_a_warni
     sim.advance(0.1)
     assert sim.warnings == []
     send(sim, trajectory, 1)
-    before = sim.poses[SIDES[1]].position.copy()
+    before = sim.grippers[SIDES[1]].position.copy()
     sim.advance(0.1)
-    assert np.linalg.norm(sim.poses[SIDES[1]].position - before) == pytest.approx(0.005)
+    assert np.linalg.norm(sim.grippers[SIDES[1]].position - before) == pytest.approx(0.005)
     assert any('right_gripper waypoint 1 needs' in w and 'beyond max_speed 0.050' in w
                for w in sim.warnings)

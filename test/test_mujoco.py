@@ -9,11 +9,12 @@ runs it: each step's poses reached linearly, then held until the cable is at res
 import numpy as np
 import pytest
 from scope_ros.core import motion, shapes
+from scope_ros.core.poses import GripperPoses
 from scope_ros.physical import PhysicalPlanner
 from scope_ros.physical import planner as physical_planner
 from scope_ros.physical.poses import PoseState
 from scope_ros.rod.clamped import ClampedRod
-from scope_ros.sim import mujoco_cable, tasks
+from scope_ros.sim import execution, mujoco_cable, tasks
 
 pytestmark = pytest.mark.numeric
 
@@ -43,12 +44,12 @@ def test_the_mujoco_cable_at_rest_in_a_planned_equilibrium_stays_in_it():
     rest = rod.coarse(rod.equilibrium(rod.refine(start), rod.poses_of(start)).nodes)
     cable = mujoco_cable.MujocoCable(rest)
     assert cable.speed < mujoco_cable.SETTLE_SPEED
-    assert shapes.shape_error(cable.shape, rest)[1] < 1e-3
+    assert shapes.shape_error(cable.shape, rest).worst < 1e-3
     # A shape that is no equilibrium (a SCOPE plan's step, exact in length) does not stay.
     from scope_ros.core import plan_inextensible
     squeezed = plan_inextensible(*tasks.task('I->S'), 20, guide='angle').trajectory[5]
     moved = mujoco_cable.MujocoCable(squeezed)
-    assert shapes.shape_error(moved.shape, squeezed)[0] > 1e-3
+    assert shapes.shape_error(moved.shape, squeezed).mean > 1e-3
 
 
 @pytest.mark.parametrize('name', tuple(tasks.TASKS))
@@ -56,8 +57,8 @@ def test_mujoco_takes_the_planned_shapes_of_the_papers_tasks(name, plans):
     start, target = tasks.task(name)
     result = plans[(name, 'angle')]
     assert result.success, result.reason
-    run = mujoco_cable.execute(result.trajectory, start, target, move_time=MOVE,
-                               settle_time=SETTLE)
+    run = execution.on_mujoco(result.trajectory, start, target, move_time=MOVE,
+                              settle_time=SETTLE)
     print(f'{name} on MuJoCo: executed vs planned {1e3 * run.planned_mean:.2f} mm mean, '
           f'{1e3 * run.planned_max:.2f} mm max; final {1e3 * run.final_mean:.2f} mm, predicted '
           f'{1e3 * result.final_error:.2f} mm; {run.engine_warnings} engine warnings')
@@ -74,8 +75,8 @@ def test_a_straight_start_compressed_towards_an_s_keeps_to_its_planned_side(guid
     assert np.abs(start[:, 1]).max() == 0.0                        # straight, symmetric
     result = plans[('I->S', guide)]
     assert result.success, result.reason
-    run = mujoco_cable.execute(result.trajectory, start, target, move_time=MOVE,
-                               settle_time=SETTLE)
+    run = execution.on_mujoco(result.trajectory, start, target, move_time=MOVE,
+                              settle_time=SETTLE)
 
     def side(shape):
         # Which side of the line between its ends the cable's middle lies on, and how far.
@@ -129,7 +130,7 @@ def test_the_last_step_is_no_jump():
     # search turned them by 8-25 degrees after steps of 1-3.
     for name, start, target in CASES[:4]:
         result = PhysicalPlanner().plan(start, target, 20)
-        _, yaws = shapes.gripper_poses(result.trajectory)
+        yaws = GripperPoses.of(result.trajectory).yaws
         turns = np.abs(np.diff(np.unwrap(yaws, axis=0), axis=0))
         assert np.all(turns[-1] <= 2.0 * turns[-2] + np.deg2rad(0.5)), (name, turns[-2:])
 

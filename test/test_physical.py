@@ -101,8 +101,8 @@ def test_the_rod_takes_the_planned_shapes_when_the_poses_are_executed(name):
     start, target = tasks.task(name)
     result = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
     assert result.success, result.reason
-    executed = execution.execute(result.trajectory, target, start=start,
-                                 stretch_stiffness=PLANNED)
+    executed = execution.on_rod(result.trajectory, target, start=start,
+                                stretch_stiffness=PLANNED)
     print(f'{name}: executed vs planned {1e3 * executed.planned_mean:.4f} mm (mean), '
           f'final vs target {1e3 * executed.final_mean:.2f} mm, planned '
           f'{1e3 * result.final_error:.2f} mm')
@@ -118,7 +118,7 @@ def test_the_last_poses_bring_the_cable_closer_to_a_target_it_cannot_rest_in():
     start, target = tasks.task('QSW->L')
     physical = PhysicalPlanner(subdivisions=3).plan(start, target, 20)
     # Ending at the target's own poses, as every other method does.
-    at_target_poses = execution.execute(
+    at_target_poses = execution.on_rod(
         plan_inextensible(start, target, 20, guide='angle').trajectory, target, start=start)
     print(f'QSW->L final error: {1e3 * physical.final_error:.2f} mm with the chosen last '
           f"poses, {1e3 * at_target_poses.final_mean:.2f} mm at the target's own poses")

@@ -3,6 +3,7 @@
 import numpy as np
 
 from scope_ros.core import shapes
+from scope_ros.core.poses import GripperPoses
 from scope_ros.physical import PhysicalPlanner
 from scope_ros.physical.servo import Outcome, ServoSettings, SettleDetector, ShapeServo
 from scope_ros.sim import tasks
@@ -29,7 +30,7 @@ def observe_until_settled(cable, detector, rng, clock):
     """Hold the grippers and feed noisy observations until the detector says at rest."""
     detector.reset()
     while True:
-        cable.step(cable._poses, 1.0 / RATE)
+        cable.step(cable.poses, 1.0 / RATE)
         clock[0] += 1.0 / RATE
         filtered = detector.add(clock[0], cable.shape + rng.normal(0.0, NOISE, cable.shape.shape))
         if filtered is not None:
@@ -47,18 +48,18 @@ def test_noise_alone_makes_no_corrections_drift():
     observed = observe_until_settled(cable, detector, rng, clock)
     target = cable.shape
     rod = PhysicalPlanner().rod(len(start), shapes.length(start))
-    pose = np.array(cable._poses).ravel()
+    pose = cable.poses.vector()
     command = ShapeServo(rod, target).start(pose, observed, clock[0], detector.resolution)
     assert command.outcome is Outcome.REACHED and command.corrections == 0
     # With a tolerance below what noise lets it judge, it may try, but never drifts away.
     servo = ShapeServo(rod, target, ServoSettings(tolerance=2e-5, time_limit=10.0))
     command = servo.start(pose, observed, clock[0], detector.resolution)
     while command.outcome is None:
-        cable.step(command.poses.reshape(2, 3), MOVE)
+        cable.step(GripperPoses.from_vector(command.coordinates), MOVE)
         clock[0] += MOVE
         observed = observe_until_settled(cable, detector, rng, clock)
         command = servo.settled(observed, clock[0], detector.resolution)
-    assert shapes.shape_error(cable.shape, target)[0] <= 2e-4
+    assert shapes.shape_error(cable.shape, target).mean <= 2e-4
 
 
 def test_the_settle_detector_waits_for_rest_and_filters_the_noise():
@@ -88,7 +89,7 @@ def test_the_servo_learns_from_what_each_correction_did():
     servo = ShapeServo(rod, target)
     command = servo.start(rod.poses_of(start), start, 0.0)
     assert command.outcome is None and command.corrections == 1
-    dq = command.poses - rod.poses_of(start)
+    dq = command.coordinates - rod.poses_of(start)
     observed = start + 0.5 * (servo.jacobian @ dq).reshape(-1, 2)       # half of what it said
     servo.settled(observed, 1.0)
     np.testing.assert_allclose(servo.jacobian @ dq, (observed - start).ravel(), rtol=0,

@@ -1,4 +1,4 @@
-"""The planner's queue and waypoint stream without ROS (scope_ros.ros.worker)."""
+"""The planner's queue and waypoint stream without ROS (scope_ros.planning.worker, .stream)."""
 
 import threading
 
@@ -6,14 +6,14 @@ from helpers import Collector, WAIT
 import numpy as np
 import pytest
 from scope_ros.core import plan, prepare, Status
-from scope_ros.ros.worker import Job, PlanWorker, Replan, Settings, Stream
+from scope_ros.planning.parameters import DEFAULTS
+from scope_ros.planning.settings import Settings
+from scope_ros.planning.stream import Stream
+from scope_ros.planning.worker import Job, PlanWorker, Replan
 from scope_ros.sim import tasks
 
-SETTINGS = Settings(num_steps=6, step_duration=0.1, w_smooth=1.0, w_guide=0.1, guide='linear',
-                    method='scope', solver_time_limit=0.0, length_tolerance=0.01,
-                    planar_tolerance=0.001, rod_subdivisions=3, reach_tolerance=0.005,
-                    max_compression=0.25, stretch_stiffness=2e4, bend_stiffness=0.0447,
-                    max_tension=5.0, min_stability=4.0)
+SETTINGS = Settings.from_values({**DEFAULTS, 'num_steps': 6, 'step_duration': 0.1,
+                                 'guide': 'linear', 'method': 'scope'})
 
 
 def job(request_id, replan=None):
@@ -162,30 +162,48 @@ def test_a_stream_sends_each_step_in_its_slot():
         sent.append(s.take())
     assert [w.step for w in sent] == list(range(6))
     assert [w.due_ns for w in sent] == [1000 + k * 100_000_000 for k in range(6)]
-    np.testing.assert_array_equal([w.positions[1] for w in sent], trajectory[:, -1])
+    np.testing.assert_array_equal([w.poses.positions[1] for w in sent], trajectory[:, -1])
 
 
 def test_a_replan_continues_the_stream_in_its_slots():
-    s, _ = stream()
+    s, trajectory = stream()
     for _ in range(3):
         s.take()                                        # steps 0, 1, 2 are out
-    step0_due, num_steps = s.replan_slot()
-    # The grippers head for step 2 now: the replan starts there, over the 4 steps left.
-    assert step0_due == 1000 + 2 * 100_000_000 and num_steps == 4
+    # The grippers head for step 2, and the cable is seen there: the replan starts there,
+    # over the 4 steps left.
+    slot = s.replan_slot(s.reached(trajectory, trajectory[2]))
+    assert slot.step0_due_ns == 1000 + 2 * 100_000_000 and slot.num_steps == 4
     moved = plan(*tasks.task('QSW->HSW', 8), 4)
-    assert s.replace(moved, Replan(1, step0_due, 0.0))
-    assert s.fresh and s.replan_slot() is None          # one replan per step
+    assert s.replace(moved, Replan(1, slot.step0_due_ns, 0.0))
+    assert s.fresh and not s.replannable                # one replan per step
     waypoint = s.take()
     # Slot 3 gets the replan's step 1.
     assert waypoint.due_ns == 1000 + 3 * 100_000_000
-    np.testing.assert_array_equal(waypoint.positions[1], moved.trajectory[1, -1])
+    np.testing.assert_array_equal(waypoint.poses.positions[1], moved.trajectory[1, -1])
+
+
+def test_a_replan_of_a_cable_a_step_behind_its_grippers_starts_where_the_cable_is():
+    # A driver that moves to each waypoint once it is sent (the mock gripper) has the cable a
+    # step behind the last waypoint: the replan starts at that step, with one step more, and
+    # the next slot gets its step 2 (the grippers already head for its step 1).
+    s, trajectory = stream()
+    for _ in range(3):
+        s.take()
+    step = s.reached(trajectory, 0.9 * trajectory[1] + 0.1 * trajectory[2])
+    slot = s.replan_slot(step)
+    assert step == 1 and slot.step0_due_ns == 1000 + 100_000_000 and slot.num_steps == 5
+    moved = plan(*tasks.task('QSW->HSW', 8), 5)
+    assert s.replace(moved, Replan(1, slot.step0_due_ns, 0.0))
+    waypoint = s.take()
+    assert waypoint.due_ns == 1000 + 3 * 100_000_000
+    np.testing.assert_array_equal(waypoint.poses.positions[1], moved.trajectory[2, -1])
 
 
 def test_a_replan_solved_after_its_last_slot_is_not_used():
-    s, _ = stream()
+    s, trajectory = stream()
     for _ in range(2):
         s.take()
-    step0_due, _ = s.replan_slot()
+    step0_due = s.replan_slot(s.reached(trajectory, trajectory[1])).step0_due_ns
     for _ in range(3):
         s.take()                                        # the stream went on meanwhile
     late = plan(*tasks.task('QSW->HSW', 8), 3)          # covers only slots 1..3 from step0

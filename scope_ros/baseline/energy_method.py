@@ -103,6 +103,8 @@ class EnergyResult:
         Whether the stopping rule held on the last profile (the target).
     cable_length : float
         L (m) for the length errors.
+    timed_out : bool
+        Whether the time limit ended it before the target.
 
     """
 
@@ -113,15 +115,20 @@ class EnergyResult:
     iterations: int
     converged: bool
     cable_length: float
+    timed_out: bool = False
 
     @property
     def status(self):
-        """Return ``Status.CONVERGED`` or ``Status.NOT_CONVERGED``."""
+        """Return ``Status.CONVERGED``, ``Status.TIME_LIMIT`` or ``Status.NOT_CONVERGED``."""
+        if self.timed_out:
+            return Status.TIME_LIMIT
         return Status.CONVERGED if self.converged else Status.NOT_CONVERGED
 
     @property
     def reason(self):
         """Return the status in words."""
+        if self.timed_out:
+            return f'the time limit was hit after {self.iterations} iterations'
         if self.converged:
             return f'within {STOP_MEAN_ERROR * 1e3:.0f} mm (mean) of the target'
         return (f'mean error above {STOP_MEAN_ERROR * 1e3:.0f} mm after {MAX_ITERATIONS} '
@@ -144,7 +151,7 @@ class EnergyResult:
                           cable_length=self.cable_length,
                           segment_length=self.cable_length / (self.target.shape[0] - 1),
                           solve_path='energy', iterations=self.iterations,
-                          final_error=self.final_error[0])
+                          final_error=self.final_error.mean)
 
     def trajectory(self, num_steps):
         """Return the state sequence resampled to T shapes, (T, N, 2), to compare with SCOPE."""
@@ -164,7 +171,7 @@ def plan(start, target, num_steps, **options):
 
 
 def solve(start, target, rest_length=None, model=None, max_iterations=MAX_ITERATIONS,
-          tolerance=STOP_MEAN_ERROR, step_bound=STEP_BOUND):
+          tolerance=STOP_MEAN_ERROR, step_bound=STEP_BOUND, time_limit=None):
     """
     Drive the rod from ``start`` to ``target`` through the baseline's profiles.
 
@@ -184,6 +191,8 @@ def solve(start, target, rest_length=None, model=None, max_iterations=MAX_ITERAT
         Stopping rule (m) on the mean node distance to each profile.
     step_bound : float
         Largest move (m) per controlled coordinate per iteration.
+    time_limit : float, optional
+        Seconds it may take; checked between iterations (an iteration is not interrupted).
 
     Returns
     -------
@@ -207,24 +216,29 @@ def solve(start, target, rest_length=None, model=None, max_iterations=MAX_ITERAT
     free = np.arange(2, N - 2)
 
     began = time.perf_counter()
+    deadline = None if time_limit is None else began + float(time_limit)
     state = start.copy()
     states, visited = [start.copy()], [start.copy()]
     iterations = 0
-    met = False
+    met = timed_out = False
     for profile in profiles(start, target, rest_length):
-        met = shapes.shape_error(state, profile)[0] < tolerance
+        met = shapes.shape_error(state, profile).mean < tolerance
         for _ in range(max_iterations):
-            if met:
+            timed_out = deadline is not None and time.perf_counter() > deadline
+            if met or timed_out:
                 break
             state = _control_step(state, profile, model, weights, controlled, step_bound)
             state = relax(state, model, free)
             visited.append(state.copy())
             iterations += 1
-            met = shapes.shape_error(state, profile)[0] < tolerance
+            met = shapes.shape_error(state, profile).mean < tolerance
         states.append(state.copy())
+        if timed_out:
+            break
     return EnergyResult(states=np.array(states), visited=np.array(visited), target=target,
                         solve_time=time.perf_counter() - began, iterations=iterations,
-                        converged=bool(met), cable_length=cable_length)
+                        converged=bool(met) and not timed_out, cable_length=cable_length,
+                        timed_out=timed_out)
 
 
 def _control_step(state, profile, model, weights, controlled, step_bound):

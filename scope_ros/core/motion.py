@@ -11,6 +11,7 @@ import dataclasses
 import numpy as np
 
 from scope_ros.core import shapes
+from scope_ros.core.poses import end_directions, GripperPoses
 
 REVERSAL_POSITION = 5e-4
 """A position reversal counts when the gripper comes back by more than this (m)."""
@@ -101,7 +102,8 @@ def gripper_motions(trajectory, cable_length=None):
     ``cable_length`` (m; the first shape's length by default) per radian.
     """
     trajectory = np.asarray(trajectory, dtype=float)
-    positions, yaws = shapes.gripper_poses(trajectory)
+    poses = GripperPoses.of(trajectory)
+    positions, yaws = poses.positions, poses.yaws
     if cable_length is None:
         cable_length = float(shapes.length(trajectory[0]))
     yaw_length = YAW_LENGTH * cable_length
@@ -130,7 +132,8 @@ def gripper_velocities(trajectory, step_duration):
     the plane, the yaw rate about z.
     """
     trajectory = np.asarray(trajectory, dtype=float)
-    positions, directions = shapes.gripper_directions(trajectory)
+    positions = GripperPoses.of(trajectory).positions
+    directions = end_directions(trajectory)
     pad = 3 - positions.shape[-1]
     positions = np.pad(positions, [(0, 0), (0, 0), (0, pad)])
     directions = np.pad(directions, [(0, 0), (0, 0), (0, pad)])

@@ -9,7 +9,7 @@ import dataclasses
 
 import numpy as np
 from scope_ros.core import shapes
-from scope_ros.core.shapes import ShapeError
+from scope_ros.core.shapes import Fault, ShapeError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,13 +84,13 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
     """
     if target_frame and start_frame and target_frame != start_frame:
         raise ShapeError(f"target shape is in frame '{target_frame}' but the current shape in "
-                         f"'{start_frame}': send the target in the cable's frame")
+                         f"'{start_frame}': send the target in the cable's frame", Fault.FRAME)
     start = shapes.as_shape(start_points, name='current shape')
     target = shapes.as_shape(target_points, name='target shape')
     if start.shape[1] != target.shape[1]:
         raise ShapeError(
             f'the current shape has {start.shape[1]} coordinates per point but the target shape '
-            f'{target.shape[1]}: send both as (x, y) or both as (x, y, z)')
+            f'{target.shape[1]}: send both as (x, y) or both as (x, y, z)', Fault.ARRAY)
     if dimension == 3:
         start, target = (np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
                          for p in (start, target))
@@ -106,7 +106,7 @@ def prepare(start_points, target_points, num_points, length_tolerance, planar_to
                 raise ShapeError(
                     f"{name} leaves the cable's plane z = {plane_z:.4f} m: point {worst} is "
                     f'at z = {shape[worst, 2]:.4f} m, {off[worst]:.4f} m off (planar_tolerance '
-                    f'{planar_tolerance:.4f} m; planning is 2D)')
+                    f'{planar_tolerance:.4f} m; planning is 2D)', Fault.OFF_PLANE)
     start = _to_nodes(start[:, :2], num_points)
     target = _to_nodes(target[:, :2], num_points)
     return _checked_length(start, target, length_tolerance, plane_z, cable_length)
@@ -120,7 +120,8 @@ def _checked_length(start, target, length_tolerance, plane_z, cable_length=None)
         raise ShapeError(
             f'target shape is {target_length:.4f} m long but the cable is {cable_length:.4f} m: '
             f'{"longer" if difference > 0 else "shorter"} by {abs(difference):.4f} m, beyond '
-            f'length_tolerance {length_tolerance:.4f} m (an inextensible cable cannot reach it)')
+            f'length_tolerance {length_tolerance:.4f} m (an inextensible cable cannot reach it)',
+            Fault.LENGTH)
     return PlanRequest(start=start, target=target, cable_length=cable_length,
                        plane_z=plane_z)
 

@@ -1,16 +1,53 @@
 """
-Cable shapes as arrays: lengths, tangents, resampling, interpolation, gripper poses.
+Cable shapes as arrays: lengths, tangents, resampling, interpolation, their distances.
 
 A shape is an array of shape (N, d): N nodes of a polyline in d dimensions (d = 2 in the
 paper, 3 in space). A trajectory is an array of shape (T, N, d): T shapes in time order.
 Nothing here imports ROS.
 """
 
+import enum
+import typing
+
 import numpy as np
 
 
+class Fault(enum.Enum):
+    """What is wrong with a shape or a request that cannot be planned from."""
+
+    ARRAY = 'array'
+    """Not an (N, 2) or (N, 3) array, or start and target of different dimensions."""
+    TOO_FEW_POINTS = 'too_few_points'
+    NOT_FINITE = 'not_finite'
+    DUPLICATE_POINTS = 'duplicate_points'
+    """A zero-length segment."""
+    FRAME = 'frame'
+    """Start and target in different frames, or a message's poses in another frame."""
+    OFF_PLANE = 'off_plane'
+    """A point beyond planar_tolerance of the cable's plane (planning in 2D)."""
+    LENGTH = 'length'
+    """A target longer or shorter than the cable beyond length_tolerance."""
+    UNREADABLE = 'unreadable'
+    """A message that cannot be read as a shape."""
+
+
 class ShapeError(ValueError):
-    """A shape that cannot be planned from (wrong shape, non-finite, degenerate)."""
+    """
+    A shape that cannot be planned from; ``fault`` says what kind of problem it is.
+
+    The message is for people; clients and tests match the :class:`Fault`.
+    """
+
+    def __init__(self, message, fault=Fault.ARRAY):
+        super().__init__(message)
+        self.fault = fault
+
+
+class Distance(typing.NamedTuple):
+    """How far apart two shapes are, node by node (m): the mean and the worst node's."""
+
+    mean: float
+    worst: float
 
 
 def as_shape(points, name='shape', min_points=3):
@@ -42,16 +79,18 @@ def as_shape(points, name='shape', min_points=3):
         raise ShapeError(f'{name} must be an (N, 2) or (N, 3) array, got shape {shape.shape}')
     if shape.shape[0] < min_points:
         raise ShapeError(
-            f'{name} has {shape.shape[0]} points; at least {min_points} are needed')
+            f'{name} has {shape.shape[0]} points; at least {min_points} are needed',
+            Fault.TOO_FEW_POINTS)
     if not np.all(np.isfinite(shape)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(shape), axis=1))[0])
-        raise ShapeError(f'{name} has a non-finite coordinate at point {bad}: {shape[bad]}')
+        raise ShapeError(f'{name} has a non-finite coordinate at point {bad}: {shape[bad]}',
+                         Fault.NOT_FINITE)
     lengths = segment_lengths(shape)
     if np.any(lengths <= 0.0):
         bad = int(np.flatnonzero(lengths <= 0.0)[0])
         raise ShapeError(
             f'{name} has a zero-length segment between points {bad} and {bad + 1} '
-            '(duplicate consecutive points)')
+            '(duplicate consecutive points)', Fault.DUPLICATE_POINTS)
     return shape
 
 
@@ -284,12 +323,12 @@ def shape_error(shape, reference):
 
     Returns
     -------
-    tuple of float
-        ``(mean distance, max distance)``.
+    Distance
+        ``(mean, worst)`` over the nodes.
 
     """
     distance = np.linalg.norm(np.asarray(shape) - np.asarray(reference), axis=-1)
-    return float(distance.mean()), float(distance.max())
+    return Distance(float(distance.mean()), float(distance.max()))
 
 
 def smoothness(trajectory):
@@ -304,41 +343,6 @@ def smoothness(trajectory):
 
     """
     return float(np.sum(np.diff(np.asarray(trajectory, dtype=float), axis=0) ** 2))
-
-
-def gripper_directions(trajectory):
-    """
-    Return the grippers' positions and the unit directions of the end segments they clamp.
-
-    The left gripper holds node 0 and the right gripper node N-1; both directions point from
-    node 0 towards node N-1 (p[1] - p[0] and p[N-1] - p[N-2]).
-
-    Parameters
-    ----------
-    trajectory : array_like, shape (T, N, d)
-        Planned shapes.
-
-    Returns
-    -------
-    tuple of numpy.ndarray
-        ``(positions (T, 2, d), directions (T, 2, d))``.
-
-    """
-    trajectory = np.asarray(trajectory, dtype=float)
-    positions = np.stack([trajectory[:, 0], trajectory[:, -1]], axis=1)
-    ends = np.stack([trajectory[:, 1] - trajectory[:, 0],
-                     trajectory[:, -1] - trajectory[:, -2]], axis=1)
-    return positions, ends / np.linalg.norm(ends, axis=-1, keepdims=True)
-
-
-def gripper_poses(trajectory):
-    """
-    Return the two grippers' planned poses in the plane: positions (T, 2, d) and yaws (T, 2).
-
-    Each yaw is its end segment's direction (see :func:`gripper_directions`).
-    """
-    positions, directions = gripper_directions(trajectory)
-    return positions, np.arctan2(directions[..., 1], directions[..., 0])
 
 
 def shape_at(trajectory, progress):

@@ -19,6 +19,7 @@ the step named (docs/planning-methods.md).
 
 import dataclasses
 import time
+import typing
 
 import numpy as np
 
@@ -53,6 +54,27 @@ OTHER_GUIDE = {'angle': 'linear', 'linear': 'angle'}
 BRANCH_MATCH = 1e-5
 """The cable, followed along the planned poses, must come to every planned equilibrium
 within this (m): else the plan's shape is one it cannot reach without snapping."""
+
+
+class Follow(typing.NamedTuple):
+    """
+    The cable moved along a plan's poses (:meth:`PhysicalPlanner.check`).
+
+    Attributes
+    ----------
+    fold : str or None
+        Why it does not take the planned shapes (a fold on its way, another branch); None
+        where it does.
+    followed : numpy.ndarray
+        The nodes it comes to at each step.
+    reached : int
+        The steps it reaches before a fold (all of them without one).
+
+    """
+
+    fold: typing.Optional[str]
+    followed: np.ndarray
+    reached: int
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,6 +164,9 @@ class PhysicalPlanner:
                 failure(status, reason, cable_length, cable_length / (len(start) - 1),
                         time.perf_counter() - began, 'scope_physical'), compiled=compiled)
 
+        def timed_out(compiled):
+            return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit', compiled)
+
         def refined(name):
             """Return SCOPE refined towards exact lengths with a guide: the rod's reference."""
             return self.planner.plan_inextensible(
@@ -177,7 +202,7 @@ class PhysicalPlanner:
                                              initial_poses(other.trajectory), None,
                                              kept_directions, deadline)
             if state is None:
-                return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit', compiled)
+                return timed_out(compiled)
             fold, followed, reached = self.check(rod, state)
             if fold is not None and seed is None:
                 # The guide's own shapes led the cable to a branch it leaves. The other
@@ -190,10 +215,9 @@ class PhysicalPlanner:
                                                      kept_directions, deadline)
                     search += iterations
                     if retry is None:
-                        return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit',
-                                      compiled)
+                        return timed_out(compiled)
                     retried = self.check(rod, retry)
-                    if retried[0] is None:
+                    if retried.fold is None:
                         state, (fold, followed, reached) = retry, retried
             if fold is not None:
                 # Search again from the way the cable does go (to the fold, then holding
@@ -203,19 +227,18 @@ class PhysicalPlanner:
                 followed[reached:] = followed[reached - 1]
                 state, iterations = self._search(
                     rod, first, wanted, target, poses, followed, kept_directions, deadline,
-                    admissible=lambda trial: self.check(rod, trial)[0] is None)
+                    admissible=lambda trial: self.check(rod, trial).fold is None)
                 search += iterations
                 if state is None:
-                    return failed(Status.TIME_LIMIT, f'time_limit {time_limit} s was hit',
-                                  compiled)
-                fold = self.check(rod, state)[0]
+                    return timed_out(compiled)
+                fold = self.check(rod, state).fold
         except EquilibriumError as error:
             return failed(Status.NOT_CONVERGED, f'no equilibrium path: {error}', compiled)
         if fold is not None:
             return failed(Status.NOT_CONVERGED, fold, compiled)
         margins = state.margins
         trajectory = np.array([rod.coarse(e.nodes) for e in state.equilibria])
-        final_error = shapes.shape_error(trajectory[-1], target)[0]
+        final_error = shapes.shape_error(trajectory[-1], target).mean
         tension = float(np.max(rod.stretch_stiffness * (
             np.linalg.norm(np.diff(state.nodes, axis=1), axis=-1) / rod.rest - 1.0)))
         reason, warning = self._reason(rod, margins, final_error, tension)
@@ -270,10 +293,7 @@ class PhysicalPlanner:
     @staticmethod
     def check(rod, state):
         """
-        Return why the cable would not take the planned shapes, where it goes, how far.
-
-        The reason is None where it would; the nodes are those it comes to, and the count the
-        steps it reaches.
+        Return the :class:`Follow` of a plan: why the cable would not take its shapes, if not.
 
         The grippers move linearly from one step's poses to the next: the cable, moved so in
         small increments from the start (ClampedRod.follow), must come to every planned
@@ -288,15 +308,16 @@ class PhysicalPlanner:
             if error.index > 1:
                 followed[:error.index] = rod.follow(state.equilibria[0].nodes,
                                                     state.poses[:error.index])
-            return f'the plan passes a fold of the rod: {error}', followed, error.index
+            return Follow(f'the plan passes a fold of the rod: {error}', followed, error.index)
         apart = np.abs(followed - state.nodes).max(axis=(1, 2))
         away = np.flatnonzero(apart > BRANCH_MATCH)
         if away.size:
             t = int(away[0])
-            return (f"the plan leaves the cable's branch between steps {t - 1} and {t}: moved "
-                    f'there, the cable rests {1e3 * apart[t]:.1f} mm from the planned shape of '
-                    f'step {t} (it could get there only by snapping)'), followed, len(followed)
-        return None, followed, len(followed)
+            return Follow(f"the plan leaves the cable's branch between steps {t - 1} and {t}: "
+                          f'moved there, the cable rests {1e3 * apart[t]:.1f} mm from the '
+                          f'planned shape of step {t} (it could get there only by snapping)',
+                          followed, len(followed))
+        return Follow(None, followed, len(followed))
 
     def _reason(self, rod, margins, final_error, tension):
         """Return the plan's reason and its warning ('' when its margins are all healthy)."""

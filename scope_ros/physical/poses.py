@@ -263,7 +263,7 @@ class PoseSearch:
         nodes = state.equilibria[t].nodes + np.einsum('mak,jk->jma', state.sensitivities[t],
                                                       steps)
         shifted = rod.equilibria(nodes, state.poses[t] + steps, max_iterations=DIRECT_NEWTON)
-        values = np.array([rod.stability(e, state.vectors[t])[0] for e in shifted])
+        values = np.array([rod.stability(e, state.vectors[t]).margin for e in shifted])
         return (values - state.margins[t]) / np.diag(steps)
 
     # --- equilibria ----------------------------------------------------------------------------

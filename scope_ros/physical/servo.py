@@ -37,6 +37,7 @@ import numpy as np
 
 from scope_ros.core import shapes
 from scope_ros.core.motion import YAW_LENGTH
+from scope_ros.core.poses import GripperPoses
 from scope_ros.physical.planner import MIN_STABILITY
 from scope_ros.rod.clamped import EquilibriumError
 
@@ -113,8 +114,9 @@ class Command:
 
     Attributes
     ----------
-    poses : numpy.ndarray or None
-        The grippers' next poses (6,: left x, y, yaw, right x, y, yaw), or None when done.
+    coordinates : numpy.ndarray or None
+        The grippers' next poses as the rod's coordinates (6,: left x, y, yaw, right x, y,
+        yaw), or None when done.
     outcome : Outcome or None
         How servoing ended, once it has.
     error : float
@@ -124,7 +126,7 @@ class Command:
 
     """
 
-    poses: np.ndarray
+    coordinates: np.ndarray
     outcome: Outcome
     error: float
     corrections: int
@@ -166,18 +168,18 @@ class ShapeServo:
 
     def error(self, shape):
         """Return the mean node distance (m) of ``shape`` to the target."""
-        return shapes.shape_error(shape, self.target)[0]
+        return shapes.shape_error(shape, self.target).mean
 
-    def start(self, poses, observed, now, resolution=0.0):
+    def start(self, coordinates, observed, now, resolution=0.0):
         """
-        Begin at the grippers' ``poses`` (6,) and the settled ``observed`` shape (N, 2).
+        Begin at the grippers' rod ``coordinates`` (6,) and the settled ``observed`` shape (N, 2).
 
         ``resolution`` (m) is the filtered observation's standard error per coordinate
         (SettleDetector.resolution): errors closer than a few of it cannot be told apart.
         """
         self.started = now
         self.resolution = float(resolution)
-        self.accepted = np.asarray(poses, dtype=float).copy()
+        self.accepted = np.asarray(coordinates, dtype=float).copy()
         self.accepted_shape = np.asarray(observed, dtype=float).copy()
         self.best_error = self.latest_error = self.error(observed)
         if self.best_error <= self.settings.tolerance:
@@ -232,15 +234,14 @@ class ShapeServo:
         sigma = np.linalg.norm(J, 2)
         mu = self.settings.damping * sigma
         step = np.linalg.solve(J.T @ J + mu ** 2 * np.eye(6), -J.T @ residual) / self.scale
-        limit = 1.0
-        for g in range(2):
-            move = np.linalg.norm(step[3 * g:3 * g + 2])
-            if move > self.radius:
-                limit = min(limit, self.radius / move)
-            turn = abs(step[3 * g + 2])
-            turn_limit = self.settings.max_turn * self.radius / self.settings.max_step
-            if turn > turn_limit:
-                limit = min(limit, turn_limit / turn)
+        # Per gripper (rows: left, right): its move (x, y) and its turn (yaw).
+        per_gripper = step.reshape(2, 3)
+        moves = np.linalg.norm(per_gripper[:, :2], axis=1)
+        turns = np.abs(per_gripper[:, 2])
+        turn_limit = self.settings.max_turn * self.radius / self.settings.max_step
+        limits = np.concatenate([[1.0], self.radius / moves[moves > self.radius],
+                                 turn_limit / turns[turns > turn_limit]])
+        limit = float(limits.min())
         step = limit * step
         # Halved while it may let the cable jump (at most four times: then it is short); a step
         # still unsafe then is not sent: no correction that lowers the error is.
@@ -269,7 +270,7 @@ class ShapeServo:
         equilibrium = rod.equilibrium(rod.refine(self.accepted_shape), self.accepted)
         floor = self.settings.min_stability * rod.bend_stiffness / rod.cable_length ** 3
         if not rod.stable_beyond(equilibrium, floor):
-            floor = rod.stability(equilibrium)[0]
+            floor = rod.stability(equilibrium).margin
         return equilibrium, floor
 
     def _risky(self, accepted, floor, step):
@@ -358,8 +359,8 @@ class Step:
 
     Attributes
     ----------
-    poses : numpy.ndarray or None
-        Poses (6,) to send the grippers to now (a correction), or None.
+    poses : GripperPoses or None
+        Poses to send the grippers to now (a correction), or None.
     outcome : Outcome or None
         How the target ended, once it has; then ``error`` is the observed final error.
     error : float
@@ -375,7 +376,7 @@ class Step:
 
     """
 
-    poses: np.ndarray = None
+    poses: GripperPoses = None
     outcome: Outcome = None
     error: float = np.nan
     corrections: int = 0
@@ -391,7 +392,7 @@ class EndOfPlan:
     ----------
     target : array_like, shape (N, 2)
         The shape wanted.
-    poses : array_like, shape (6,)
+    poses : GripperPoses
         The plan's last poses (where the grippers were sent).
     began : float
         When the last waypoint went out (s, any monotonic clock the observations share).
@@ -415,7 +416,8 @@ class EndOfPlan:
         self.deviation = float(deviation)
         self.departed = bool(departed)
         self.target = np.asarray(target, dtype=float)
-        self.poses = np.asarray(poses, dtype=float)
+        self.poses = poses
+        self._coordinates = poses.vector()
         self.began = float(began)
         self.servo = None if rod is None else ShapeServo(rod, self.target, self.settings)
         self.detector = SettleDetector()
@@ -433,34 +435,36 @@ class EndOfPlan:
         if filtered is None:
             if elapsed > self.deadline:
                 # Never at rest: where it is now, as seen (unfiltered), is all there is.
-                return self._stop(Outcome.GAVE_UP, shapes.shape_error(shape, self.target)[0],
+                return self._stop(Outcome.GAVE_UP, shapes.shape_error(shape, self.target).mean,
                                   elapsed)
             return Step(error=self.error, corrections=self.corrections, elapsed=elapsed)
         resolution = self.detector.resolution
         if self.servo is None:
-            error = self.first_error = shapes.shape_error(filtered, self.target)[0]
+            error = self.first_error = shapes.shape_error(filtered, self.target).mean
             outcome = Outcome.REACHED if error <= self.settings.tolerance else Outcome.CLOSEST
             return Step(outcome=outcome, error=error, elapsed=elapsed)
         if self.returning is not None:
-            return Step(outcome=self.returning, error=shapes.shape_error(filtered, self.target)[0],
-                        corrections=self.corrections, elapsed=elapsed)
+            error = shapes.shape_error(filtered, self.target).mean
+            return Step(outcome=self.returning, error=error, corrections=self.corrections,
+                        elapsed=elapsed)
         if not self.judged:
-            error = shapes.shape_error(filtered, self.target)[0]
+            error = shapes.shape_error(filtered, self.target).mean
             if self.departed:
                 # Stopped on its way: the model plans its way on from where the cable is.
                 self.first_error = error
                 return Step(error=error, elapsed=elapsed, replan=True)
             self.judged = True
-            command = self.servo.start(self.poses, filtered, now, resolution)
+            command = self.servo.start(self._coordinates, filtered, now, resolution)
             self.first_error = command.error
         else:
             command = self.servo.settled(filtered, now, resolution)
         self.error, self.corrections = command.error, command.corrections
-        if command.poses is not None:
+        if command.coordinates is not None:
             self.detector.reset()
         if command.outcome is not None:
             return self._stop(command.outcome, self.servo.latest_error, elapsed)
-        return Step(command.poses, None, self.error, command.corrections, elapsed)
+        return Step(GripperPoses.from_vector(command.coordinates), None, self.error,
+                    command.corrections, elapsed)
 
     def _stop(self, outcome, error, elapsed):
         """
@@ -489,11 +493,11 @@ class EndOfPlan:
         if error > self.first_error + margin:
             back = self.poses
         elif not np.array_equal(servo.sent, servo.accepted) and error > servo.best_error + margin:
-            back = servo.accepted
+            back = GripperPoses.from_vector(servo.accepted)
         if back is None:
             return Step(outcome=outcome, error=error, corrections=self.corrections,
                         elapsed=elapsed)
         self.returning = outcome
         self.deadline = max(self.deadline, elapsed + RETURN_GRACE)
         self.detector.reset()
-        return Step(back.copy(), None, servo.best_error, self.corrections, elapsed)
+        return Step(back, None, servo.best_error, self.corrections, elapsed)

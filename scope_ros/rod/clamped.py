@@ -24,6 +24,7 @@ parameters and shapes and gives the kernel's answers their types.
 """
 
 import dataclasses
+import typing
 
 import numpy as np
 
@@ -68,6 +69,13 @@ class EquilibriumError(RuntimeError):
         self.index = index
 
 
+class Stability(typing.NamedTuple):
+    """An equilibrium's stability: its margin (N/m) and the softest mode (the free nodes')."""
+
+    margin: object
+    mode: object
+
+
 @dataclasses.dataclass
 class Equilibrium:
     """
@@ -75,19 +83,20 @@ class Equilibrium:
 
     Attributes
     ----------
-    nodes : numpy.ndarray, shape (M, 2)
+    nodes : numpy.ndarray, shape (M, d)
         Every node of the rod.
-    poses : numpy.ndarray, shape (6,)
-        The clamps: left x, y, yaw, right x, y, yaw.
+    poses : numpy.ndarray, shape (C,)
+        The clamps: in the plane left x, y, yaw, right x, y, yaw; in space
+        (:mod:`scope_ros.rod.hanging`) each gripper's position and clamped direction.
     force : float
         The largest force (N) left on a free node.
     iterations : int
         Newton steps taken.
     energy : float
         The rod's energy there (J).
-    blocks : numpy.ndarray, shape (M, 3, 2, 2)
+    blocks : numpy.ndarray, shape (M, 3, d, d)
         The node Hessian there (see :mod:`scope_ros.rod.kernel`).
-    factor : numpy.ndarray, shape (BAND + 1, 2 F)
+    factor : numpy.ndarray, shape (BAND + 1, d F)
         The lower band Cholesky factor of the free nodes' Hessian there.
 
     """
@@ -136,6 +145,15 @@ class ClampedRod:
 
     """
 
+    kernel = kernel
+    """The compiled arithmetic (planar: :mod:`scope_ros.rod.kernel`)."""
+
+    dimension = 2
+    """d: coordinates per node."""
+
+    coordinates = 6
+    """C: pose coordinates (left x, y, yaw, right x, y, yaw)."""
+
     def __init__(self, num_points, cable_length, subdivisions=1,
                  stretch_stiffness=STRETCH_STIFFNESS, bend_stiffness=BEND_STIFFNESS):
         s = int(subdivisions)
@@ -158,6 +176,16 @@ class ClampedRod:
         self.tolerance = max(FORCE_TOLERANCE * self.bend_stiffness / self.cable_length ** 2,
                              ROUNDING * self.stretch_stiffness * (self.size - 1))
 
+    @property
+    def physics(self):
+        """Return the kernel's physical arguments after the rest length: the stiffnesses."""
+        return self.k_s, self.k_b
+
+    @property
+    def free_size(self):
+        """Return d F: the free nodes' coordinates (the factor's columns)."""
+        return self.dimension * (self.free.stop - self.free.start)
+
     # --- shapes -----------------------------------------------------------------------------
 
     def refine(self, shape):
@@ -165,8 +193,9 @@ class ClampedRod:
         shape = np.asarray(shape, dtype=float)
         s = self.subdivisions
         fraction = np.arange(s)[:, None, None] / s                      # (s, 1, 1)
-        links = shape[:-1][None] + fraction * np.diff(shape, axis=0)[None]   # (s, N-1, 2)
-        return np.concatenate([links.transpose(1, 0, 2).reshape(-1, 2), shape[-1:]])
+        links = shape[:-1][None] + fraction * np.diff(shape, axis=0)[None]   # (s, N-1, d)
+        return np.concatenate([links.transpose(1, 0, 2).reshape(-1, shape.shape[-1]),
+                               shape[-1:]])
 
     def coarse(self, nodes):
         """Return the cable's N nodes (N, 2) of the rod's nodes (M, 2)."""
@@ -196,14 +225,15 @@ class ClampedRod:
 
     def energy(self, nodes):
         """Return the stored elastic energy in J, for the rod's nodes (M, 2)."""
-        return kernel.energy(np.ascontiguousarray(nodes, dtype=float), self.rest, self.k_s,
-                             self.k_b)
+        return self.kernel.energy(np.ascontiguousarray(nodes, dtype=float), self.rest,
+                                  *self.physics)
 
     def gradient(self, nodes):
         """Return the energy's gradient on every node (M, 2), in N."""
-        gradient = np.empty((self.size, 2))
-        kernel.terms(np.ascontiguousarray(nodes, dtype=float), self.rest, self.k_s, self.k_b,
-                     gradient, np.empty((self.size, 3, 2, 2)))
+        d = self.dimension
+        gradient = np.empty((self.size, d))
+        self.kernel.terms(np.ascontiguousarray(nodes, dtype=float), self.rest, *self.physics,
+                          gradient, np.empty((self.size, 3, d, d)))
         return gradient
 
     # --- equilibria -----------------------------------------------------------------------------
@@ -259,15 +289,15 @@ class ClampedRod:
         """
         x = np.array(nodes, dtype=float)
         poses = np.ascontiguousarray(poses, dtype=float)
-        count = len(x)
-        blocks = np.empty((count, self.size, 3, 2, 2))
-        factors = np.empty((count, BAND + 1, 2 * (self.free.stop - self.free.start)))
+        count, d = len(x), self.dimension
+        blocks = np.empty((count, self.size, 3, d, d))
+        factors = np.empty((count, self.kernel.BAND + 1, self.free_size))
         codes = np.empty(count, dtype=np.int64)
         iterations = np.empty(count, dtype=np.int64)
         forces, energies = np.empty(count), np.empty(count)
-        kernel.equilibria(x, poses, self.subdivisions, self.rest, self.k_s, self.k_b,
-                          self.tolerance, max_iterations, blocks, factors, codes, iterations,
-                          forces, energies)
+        self.kernel.equilibria(x, poses, self.subdivisions, self.rest, *self.physics,
+                               self.tolerance, max_iterations, blocks, factors, codes,
+                               iterations, forces, energies)
         failed = np.flatnonzero(codes != kernel.CONVERGED)
         if failed.size:
             b = int(failed[0])
@@ -289,11 +319,11 @@ class ClampedRod:
         """
         poses = np.ascontiguousarray(poses, dtype=float)
         increment = FOLLOW_INCREMENT * self.cable_length if increment is None else increment
-        out = np.zeros((len(poses), self.size, 2))
+        out = np.zeros((len(poses), self.size, self.dimension))
         codes = np.empty(len(poses), dtype=np.int64)
-        kernel.follow(np.array(nodes, dtype=float), poses, self.substeps(poses, increment),
-                      self.subdivisions, self.rest, self.k_s, self.k_b, self.tolerance,
-                      max_iterations, out, codes)
+        self.kernel.follow(np.array(nodes, dtype=float), poses,
+                           self.substeps(poses, increment), self.subdivisions, self.rest,
+                           *self.physics, self.tolerance, max_iterations, out, codes)
         failed = np.flatnonzero(codes != kernel.CONVERGED)
         if failed.size:
             t = int(failed[0])
@@ -318,36 +348,36 @@ class ClampedRod:
         clamped nodes' motion for each pose coordinate (a translation, or a turn about the
         gripper). One banded solve with six right-hand sides, on the equilibrium's factor.
         """
-        moved = np.empty((self.size, 2, 6))
-        kernel.sensitivity(equilibrium.poses, equilibrium.blocks, equilibrium.factor,
-                           self.subdivisions, self.rest, moved)
+        moved = np.empty((self.size, self.dimension, self.coordinates))
+        self.kernel.sensitivity(equilibrium.poses, equilibrium.blocks, equilibrium.factor,
+                                self.subdivisions, self.rest, moved)
         return moved
 
     def sensitivities(self, equilibria):
         """Return d(nodes)/d(poses) of each equilibrium, (B, M, 2, 6): see :meth:`sensitivity`."""
-        moved = np.empty((len(equilibria), self.size, 2, 6))
-        kernel.sensitivities(np.array([e.poses for e in equilibria]),
-                             np.array([e.blocks for e in equilibria]),
-                             np.array([e.factor for e in equilibria]), self.subdivisions,
-                             self.rest, moved)
+        moved = np.empty((len(equilibria), self.size, self.dimension, self.coordinates))
+        self.kernel.sensitivities(np.array([e.poses for e in equilibria]),
+                                  np.array([e.blocks for e in equilibria]),
+                                  np.array([e.factor for e in equilibria]), self.subdivisions,
+                                  self.rest, moved)
         return moved
 
     def stabilities(self, equilibria, guesses=None, iterations=STABILITY_ITERATIONS):
         """
-        Return :meth:`stability`'s estimates for many equilibria: margins (B,), vectors (B, 2 F).
+        Return :meth:`stability`'s estimates for many equilibria: margins (B,), modes (B, 2 F).
 
-        ``guesses`` (B, 2 F), if given, start the iterations (a previous estimate's vectors).
+        ``guesses`` (B, 2 F), if given, start the iterations (a previous estimate's modes).
         """
         factors = np.array([e.factor for e in equilibria])
         vectors = (np.ones(factors.shape[::2]) if guesses is None
                    else np.array(guesses, dtype=float))
         values = np.empty(len(equilibria))
-        kernel.smallest_eigenvalues(factors, vectors, iterations, values)
-        return values, vectors
+        self.kernel.smallest_eigenvalues(factors, vectors, iterations, values)
+        return Stability(values, vectors)
 
     def stability(self, equilibrium, guess=None, iterations=STABILITY_ITERATIONS):
         """
-        Return an estimate of the free nodes' Hessian's smallest eigenvalue (N/m), and its vector.
+        Return an estimate of the free nodes' Hessian's smallest eigenvalue (N/m) and its mode.
 
         The equilibrium's stability margin: how stiffly it resists its softest motion with the
         clamps held (zero at a fold; an unstable one is not an equilibrium Newton accepts).
@@ -356,9 +386,9 @@ class ClampedRod:
         """
         size = equilibrium.factor.shape[1]
         v = np.ones(size) if guess is None or len(guess) != size else np.array(guess)
-        value = kernel.smallest_eigenvalue(equilibrium.factor, v, iterations)
-        return float(value), v
+        value = self.kernel.smallest_eigenvalue(equilibrium.factor, v, iterations)
+        return Stability(float(value), v)
 
     def stable_beyond(self, equilibrium, margin):
         """Tell whether every eigenvalue of the free nodes' Hessian exceeds ``margin`` (N/m)."""
-        return bool(kernel.positive_beyond(equilibrium.blocks, self.subdivisions, margin))
+        return bool(self.kernel.positive_beyond(equilibrium.blocks, self.subdivisions, margin))

@@ -1,6 +1,6 @@
 """
 The ROS layer: the nodes, message conversions, parameters, topic names and QoS, the runner.
 
-The plan worker (:mod:`scope_ros.ros.worker`) is plain Python, so that the queue and the waypoint
-streams are tested without ROS.
+The nodes are thin: every decision is :mod:`scope_ros.planning`'s, plain Python tested without
+ROS; here messages become its events and its actions become messages.
 """

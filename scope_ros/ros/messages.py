@@ -15,8 +15,9 @@ from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Transform, T
 from nav_msgs.msg import Path
 import numpy as np
 from scope_ros.core import motion, shapes
+from scope_ros.core.poses import direction_quaternions, GripperPoses
 from scope_ros.core.request import FramedShape
-from scope_ros.core.shapes import ShapeError
+from scope_ros.core.shapes import Fault, ShapeError
 from scope_ros.ros import cdr
 from scope_ros.ros.interface import LEFT_GRIPPER, RIGHT_GRIPPER
 from sensor_msgs.msg import PointCloud2, PointField
@@ -47,56 +48,6 @@ def direction_to_quaternion(direction):
     cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
     cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
     return Quaternion(x=-sy * sp, y=cy * sp, z=sy * cp, w=cy * cp)
-
-
-def direction_quaternions(directions):
-    """
-    Return the quaternions (x, y, z, w) of :func:`direction_to_quaternion` for many directions.
-
-    Parameters
-    ----------
-    directions : array_like, shape (..., 2) or (..., 3)
-        Where each frame's x axis is to point (need not be unit length).
-
-    Returns
-    -------
-    numpy.ndarray, shape (..., 4)
-
-    Notes
-    -----
-    The half angles come from the cosines by the half-angle formulas, ``cos(a / 2) =
-    sqrt((1 + cos a) / 2)``, with the sine's sign taken from the direction: the same rotation as
-    the yaw and pitch of :func:`direction_to_quaternion` to rounding, without the trigonometric
-    calls that took most of the plan's serialization. A zero direction is the identity, as
-    ``atan2(0, 0) = 0`` makes it there.
-
-    """
-    v = np.asarray(directions, dtype=float)
-    horizontal = np.hypot(v[..., 0], v[..., 1])
-    cy, sy = _half_angle(v[..., 0], v[..., 1], horizontal)
-    q = np.zeros(v.shape[:-1] + (4,))
-    if v.shape[-1] < 3:                 # in the plane: yaw only, q = (0, 0, sin, cos)
-        q[..., 2], q[..., 3] = sy, cy
-        return q
-    # Pitch is -atan2(z, horizontal), within [-pi/2, pi/2]: its cosine is never negative.
-    cp, sp = _half_angle(horizontal, -v[..., 2], np.hypot(horizontal, v[..., 2]))
-    q[..., 0], q[..., 1], q[..., 2], q[..., 3] = -sy * sp, cy * sp, sy * cp, cy * cp
-    return q
-
-
-def _half_angle(x, y, norm):
-    """Return (cos, sin) of half the angle atan2(y, x), ``norm`` = hypot(x, y)."""
-    with np.errstate(invalid='ignore', divide='ignore'):
-        # A zero direction is the identity; a NaN one stays NaN (bad input is not hidden).
-        cosine = np.clip(np.where(norm == 0.0, 1.0, x / norm), -1.0, 1.0)
-        sine = np.where(norm == 0.0, 0.0, np.abs(y) / norm)
-        # The larger of the two half-angle values is exact to rounding; the smaller, taken
-        # the same way, would lose digits to 1 -+ cos, so it comes from sin = 2 sin/2 cos/2.
-        big = np.sqrt(0.5 * (1.0 + np.abs(cosine)))
-        small = 0.5 * sine / big
-    half_cos, half_sin = np.where(cosine >= 0.0, big, small), np.where(cosine >= 0.0, small, big)
-    # atan2(+-0, -x) = +-pi: the sign of a zero y chooses the half turn's sign, as copysign does.
-    return half_cos, np.copysign(half_sin, y)
 
 
 def quaternion_to_direction(q):
@@ -157,14 +108,15 @@ def cloud_to_points(cloud, name='current shape cloud'):
         field = fields.get(axis)
         if field is None or field.datatype != FLOAT32 or field.count != 1:
             raise ShapeError(f"{name} has no single float32 field '{axis}' (fields: "
-                             f"{', '.join(sorted(fields)) or 'none'})")
+                             f"{', '.join(sorted(fields)) or 'none'})", Fault.UNREADABLE)
         offsets.append(field.offset)
     if cloud.is_bigendian:
-        raise ShapeError(f'{name} is big endian: only little-endian clouds are read')
+        raise ShapeError(f'{name} is big endian: only little-endian clouds are read',
+                         Fault.UNREADABLE)
     count = cloud.width * cloud.height
     if len(cloud.data) < count * cloud.point_step or cloud.point_step < max(offsets) + 4:
         raise ShapeError(f'{name} holds {len(cloud.data)} bytes, too few for {count} points '
-                         f'of {cloud.point_step} bytes')
+                         f'of {cloud.point_step} bytes', Fault.UNREADABLE)
     dtype = np.dtype({'names': ['x', 'y', 'z'], 'formats': ['<f4'] * 3, 'offsets': offsets,
                       'itemsize': cloud.point_step})
     points = np.frombuffer(cloud.data, dtype=dtype, count=count)
@@ -179,6 +131,19 @@ def points_to_cloud(points, header):
                        fields=[PointField(name=axis, offset=4 * k, datatype=FLOAT32, count=1)
                                for k, axis in enumerate('xyz')],
                        data=data.tobytes())
+
+
+def observed_shape(observation):
+    """Return a received current shape (a Path's bytes, or a tracker's cloud) as points."""
+    msg = observation.message
+    if observation.from_tracker:
+        return FramedShape(msg.header.frame_id, cloud_to_points(msg))
+    return shape_from_path_bytes(msg, 'current shape')
+
+
+def point_count(msg):
+    """Return how many points a received current shape (Path bytes or a cloud) holds."""
+    return msg.width * msg.height if isinstance(msg, PointCloud2) else cdr.path_count(msg)
 
 
 def check_pose_frames(frame, pose_frames, name):
@@ -196,7 +161,8 @@ def check_pose_frames(frame, pose_frames, name):
     for i, own in enumerate(pose_frames):
         if own and own != frame:
             raise ShapeError(f"{name} pose {i} is in frame '{own}' but the path in '{frame}': "
-                             "every pose must be in the path's frame (or leave it empty)")
+                             "every pose must be in the path's frame (or leave it empty)",
+                             Fault.FRAME)
 
 
 def shape_from_path_bytes(data, name):
@@ -212,7 +178,8 @@ def shape_from_path_bytes(data, name):
     try:
         frame_id, pose_frames, points = cdr.path(data)
     except (cdr.CDRError, UnicodeDecodeError) as error:
-        raise ShapeError(f'{name} cannot be read as a nav_msgs/Path: {error}') from None
+        raise ShapeError(f'{name} cannot be read as a nav_msgs/Path: {error}',
+                         Fault.UNREADABLE) from None
     check_pose_frames(frame_id, pose_frames, name)
     return FramedShape(frame_id, points)
 
@@ -224,14 +191,22 @@ def _xyz(point, plane_z):
 
 def shape_to_path(shape, header, plane_z=0.0):
     """Return a nav_msgs/Path through a shape (N, d); poses face along the cable's tangent."""
-    return Path(header=header, poses=[waypoint_msg(point, tangent, header, plane_z)
-                                      for point, tangent in zip(shape, shapes.tangents(shape))])
+    return Path(header=header, poses=[
+        pose_msg(point, quaternion, header, plane_z) for point, quaternion in zip(
+            shape, direction_quaternions(shapes.tangents(shape)))])
 
 
 def _transform(point, direction, plane_z):
     x, y, z = _xyz(point, plane_z)
     return Transform(translation=Vector3(x=x, y=y, z=z),
                      rotation=direction_to_quaternion(direction))
+
+
+def _pose_transform(point, quaternion, plane_z):
+    x, y, z = _xyz(point, plane_z)
+    qx, qy, qz, qw = (float(v) for v in quaternion)
+    return Transform(translation=Vector3(x=x, y=y, z=z),
+                     rotation=Quaternion(x=qx, y=qy, z=qz, w=qw))
 
 
 @functools.lru_cache(maxsize=16)
@@ -283,10 +258,9 @@ def trajectory_bytes(trajectory, frame_id, stamp_ns, step_duration, plane_z=0.0)
 
 def gripper_trajectory_bytes(trajectory, frame_id, stamp_ns, step_duration, plane_z=0.0):
     """Return :func:`gripper_trajectory_to_msg`'s message serialized, built from the arrays."""
-    positions, directions = shapes.gripper_directions(trajectory)
+    poses = GripperPoses.of(trajectory)
     return cdr.multidof_trajectory(stamp_ns, frame_id, [LEFT_GRIPPER, RIGHT_GRIPPER],
-                                   _in_space(positions, plane_z),
-                                   direction_quaternions(directions),
+                                   _in_space(poses.positions, plane_z), poses.quaternions,
                                    _times_ns(len(trajectory), step_duration),
                                    motion.gripper_velocities(trajectory, step_duration))
 
@@ -302,13 +276,13 @@ def trajectory_from_msg(msg, dimension=2):
 
 def gripper_trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     """Return the grippers' plan as a MultiDOFJointTrajectory: left_gripper, right_gripper."""
-    positions, directions = shapes.gripper_directions(trajectory)
+    poses = GripperPoses.of(trajectory)
     velocities = motion.gripper_velocities(trajectory, step_duration)
     msg = MultiDOFJointTrajectory(header=header, joint_names=[LEFT_GRIPPER, RIGHT_GRIPPER])
     for t in range(trajectory.shape[0]):
         msg.points.append(MultiDOFJointTrajectoryPoint(
-            transforms=[_transform(positions[t, j], directions[t, j], plane_z)
-                        for j in range(2)],
+            transforms=[_pose_transform(poses.positions[t, j], poses.quaternions[t, j],
+                                        plane_z) for j in range(2)],
             velocities=[Twist(linear=Vector3(x=v[0], y=v[1], z=v[2]),
                               angular=Vector3(x=v[3], y=v[4], z=v[5]))
                         for v in velocities[t].tolist()],
@@ -316,13 +290,20 @@ def gripper_trajectory_to_msg(trajectory, header, step_duration, plane_z=0.0):
     return msg
 
 
-def waypoint_msg(position, direction, header, plane_z=0.0):
-    """Return one gripper waypoint as a PoseStamped, its x axis along ``direction``."""
+def pose_msg(position, quaternion, header, plane_z=0.0):
+    """Return a position (d,) and a quaternion (4,: x, y, z, w) as a PoseStamped."""
     x, y, z = _xyz(position, plane_z)
+    qx, qy, qz, qw = (float(v) for v in quaternion)
     msg = PoseStamped(header=header)
     msg.pose = Pose(position=Point(x=x, y=y, z=z),
-                    orientation=direction_to_quaternion(direction))
+                    orientation=Quaternion(x=qx, y=qy, z=qz, w=qw))
     return msg
+
+
+def waypoint_msgs(poses, header, plane_z=0.0):
+    """Return both grippers' poses (GripperPoses of one moment) as PoseStampeds, left first."""
+    return [pose_msg(poses.positions[j], poses.quaternions[j], header, plane_z)
+            for j in range(2)]
 
 
 def gripper_paths(trajectory, frame_id, stamp_ns, step_ns, plane_z=0.0):
@@ -338,12 +319,12 @@ def gripper_paths(trajectory, frame_id, stamp_ns, step_ns, plane_z=0.0):
         ``(left gripper's, right gripper's)``.
 
     """
-    positions, directions = shapes.gripper_directions(trajectory)
+    poses = GripperPoses.of(trajectory)
     header = Header(frame_id=frame_id, stamp=time_from_nanoseconds(stamp_ns))
     due = [Header(frame_id=frame_id, stamp=time_from_nanoseconds(stamp_ns + k * step_ns))
            for k in range(len(trajectory))]
     return tuple(Path(header=header, poses=[
-        waypoint_msg(positions[k, j], directions[k, j], due[k], plane_z)
+        pose_msg(poses.positions[k, j], poses.quaternions[k, j], due[k], plane_z)
         for k in range(len(trajectory))]) for j in range(2))
 
 

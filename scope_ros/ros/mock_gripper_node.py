@@ -13,11 +13,12 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from scope_ros.core import request
+from scope_ros.planning.parameters import Spec
 from scope_ros.ros import interface, messages, runner
 from scope_ros.ros.interface import LATCHED, RELIABLE
-from scope_ros.ros.parameters import declare, Spec
+from scope_ros.ros.parameters import declare
 from scope_ros.sim import tasks
-from scope_ros.sim.cable_model import CABLE_MODELS
+from scope_ros.sim.cables import CABLE_MODELS
 from scope_ros.sim.gripper_sim import MockGripper, SIDES
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -146,8 +147,8 @@ class MockGripperNode(Node):
         if messages.time_nanoseconds(msg.header.stamp) < self.started_ns:
             return                          # of a plan from before this mock started
         position = [msg.pose.position.x, msg.pose.position.y, msg.pose.position.z]
-        self.sim.add_waypoint(side, position[:self.sim.shape.shape[1]],
-                              messages.quaternion_to_yaw(msg.pose.orientation),
+        q = msg.pose.orientation
+        self.sim.add_waypoint(side, position[:self.sim.shape.shape[1]], [q.x, q.y, q.z, q.w],
                               messages.time_nanoseconds(msg.header.stamp))
 
     def _report_engine(self, now_ns):

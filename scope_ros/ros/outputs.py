@@ -5,17 +5,16 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-import numpy as np
+from scope_ros.planning.reports import Level
 from scope_ros.ros import interface, messages
 from scope_ros.ros.interface import LATCHED, RELIABLE
-from scope_ros.ros.session import Level
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 LEVELS = {Level.OK: DiagnosticStatus.OK, Level.WARN: DiagnosticStatus.WARN,
           Level.ERROR: DiagnosticStatus.ERROR}
-"""The session's levels as diagnostic_msgs' levels."""
+"""The planner's levels as diagnostic_msgs' levels."""
 
 
 class PlannerOutputs:
@@ -61,29 +60,20 @@ class PlannerOutputs:
             publisher.publish(path)
         return published
 
-    def waypoint(self, stream, waypoint):
-        """Publish one step's waypoints of a stream, stamped with the time they are due."""
-        # A follower tells which planned step a waypoint belongs to by its stamp.
-        self._pair(stream.job, waypoint.due_ns, waypoint.positions, waypoint.directions)
-
     def poses(self, job, stamp_ns, poses):
-        """Publish a correction after a plan: the grippers' x, y and yaw, left then right."""
-        poses = np.asarray(poses, dtype=float).reshape(2, 3)
-        d = job.request.target.shape[1]
-        positions = np.zeros((2, d))
-        positions[:, :2] = poses[:, :2]
-        directions = np.zeros((2, d))
-        directions[:, 0], directions[:, 1] = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-        self._pair(job, stamp_ns, positions, directions)
+        """
+        Publish where both grippers are to go (GripperPoses of one moment), stamped ``stamp_ns``.
 
-    def _pair(self, job, stamp_ns, positions, directions):
+        A plan's waypoint is stamped with the time it is due, a correction after the plan with
+        the time it was sent: a follower tells which planned step a pose belongs to by its stamp.
+        """
         header = Header(frame_id=job.frame_id, stamp=messages.time_from_nanoseconds(stamp_ns))
-        for j, publisher in enumerate(self.waypoints):
-            publisher.publish(messages.waypoint_msg(positions[j], directions[j], header,
-                                                    job.request.plane_z))
+        for publisher, msg in zip(self.waypoints, messages.waypoint_msgs(
+                poses, header, job.request.plane_z)):
+            publisher.publish(msg)
 
     def status(self, name, report):
-        """Publish a session's :class:`~scope_ros.ros.session.Report` on /diagnostics."""
+        """Publish a :class:`~scope_ros.planning.reports.Report` on /diagnostics."""
         status = messages.diagnostic_status(name, LEVELS[report.level], report.message,
                                             report.values,
                                             hardware_id=self._node.get_fully_qualified_name())

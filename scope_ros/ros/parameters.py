@@ -1,52 +1,32 @@
 """
 Declaring a node's parameters from one table: description, range, choices, validation.
 
-Each node lists its parameters as :class:`Spec` rows; :func:`declare` declares them with
-descriptors (so ``ros2 param describe`` shows the description and range, and the parameter
-service refuses out-of-range values) and installs a callback that refuses values outside a
-row's choices or failing the node's own cross-parameter check, with the reason.
+Each node lists its parameters as :class:`~scope_ros.planning.parameters.Spec` rows (plain
+data); :func:`declare` declares them with descriptors (so ``ros2 param describe`` shows the
+description and range, and the parameter service refuses out-of-range values) and installs a
+callback that refuses values outside a row's choices or failing the node's own
+cross-parameter check, with the reason.
 """
 
-import dataclasses
 import difflib
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 
 
-@dataclasses.dataclass(frozen=True)
-class Spec:
-    """One parameter: name, default, description, and optional range or choices."""
-
-    name: str
-    default: object
-    description: str
-    low: object = None
-    high: object = None
-    choices: tuple = ()
-
-    def descriptor(self):
-        """Return the ParameterDescriptor holding this row's description and range."""
-        descriptor = ParameterDescriptor(name=self.name, description=self.description)
-        if self.choices:
-            descriptor.additional_constraints = 'one of: ' + ', '.join(map(str, self.choices))
-        if self.low is not None:
-            if isinstance(self.default, bool):
-                pass
-            elif isinstance(self.default, int):
-                descriptor.integer_range = [
-                    IntegerRange(from_value=self.low, to_value=self.high, step=1)]
-            else:
-                descriptor.floating_point_range = [FloatingPointRange(
-                    from_value=float(self.low), to_value=float(self.high), step=0.0)]
-        return descriptor
-
-    def check(self, value):
-        """Return the reason ``value`` is refused, or None if it is acceptable."""
-        if self.choices and value not in self.choices:
-            return (f'{self.name} must be one of {", ".join(map(str, self.choices))}; '
-                    f'got {value!r}')
-        return None
+def descriptor(spec):
+    """Return the ParameterDescriptor holding a :class:`Spec` row's description and range."""
+    described = ParameterDescriptor(name=spec.name, description=spec.description)
+    if spec.choices:
+        described.additional_constraints = 'one of: ' + ', '.join(map(str, spec.choices))
+    if spec.low is not None and not isinstance(spec.default, bool):
+        if isinstance(spec.default, int):
+            described.integer_range = [
+                IntegerRange(from_value=spec.low, to_value=spec.high, step=1)]
+        else:
+            described.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    return described
 
 
 def declare(node, specs, cross_check=None):
@@ -79,7 +59,7 @@ def declare(node, specs, cross_check=None):
     if unknown:
         node.get_logger().warning('unknown parameters ignored: ' + '; '.join(unknown))
     for spec in specs:
-        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        node.declare_parameter(spec.name, spec.default, descriptor(spec))
 
     def current():
         return {name: node.get_parameter(name).value for name in by_name}

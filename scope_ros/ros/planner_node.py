@@ -7,30 +7,31 @@ the latest current shape; the plan goes out as ``planned_trajectory`` (latched),
 ``left_gripper/waypoint`` and ``right_gripper/waypoint`` one step at a time. The outcome of every
 request, planned or refused and why, goes to ``/diagnostics`` and the log.
 
-The node receives, converts, calls and publishes: the decisions are
-:class:`~scope_ros.ros.session.PlanningSession`'s, the queue and the solver thread
-:mod:`scope_ros.ros.worker`'s, the methods :mod:`scope_ros.ros.methods`'.
+The node is thin: it turns messages into events of the ROS-free
+:class:`~scope_ros.planning.loop.ClosedLoop`, and the loop's actions
+(:mod:`scope_ros.planning.actions`) into messages, timers and jobs for the solver thread
+(:class:`~scope_ros.planning.worker.PlanWorker`).
 """
 
+import dataclasses
 import sys
 import time
 
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
-from scope_ros.core.request import FramedShape
-from scope_ros.core.shapes import ShapeError
-from scope_ros.ros import cdr, interface, messages, runner
-from scope_ros.ros.methods import Methods
+from scope_ros.planning import actions as act
+from scope_ros.planning.loop import ClosedLoop
+from scope_ros.planning.methods import Methods
+from scope_ros.planning.parameters import PARAMETERS
+from scope_ros.planning.reports import Channel, Level
+from scope_ros.planning.settings import Settings
+from scope_ros.planning.worker import Outcome, PlanWorker
+from scope_ros.ros import interface, messages, runner
 from scope_ros.ros.outputs import PlannerOutputs
 from scope_ros.ros.parameters import declare
-from scope_ros.ros.planner_parameters import PARAMETERS
-from scope_ros.ros.session import (ending_report, Level, planned_report, PlanningSession,
-                                   Report)
-from scope_ros.ros.worker import PlanWorker
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 
@@ -39,22 +40,12 @@ NODE_NAME = interface.PLANNER_NODE
 SHUTDOWN_WAIT = 1.0
 """Seconds the node waits for a solve in progress when it is shut down."""
 
-ENDING_PERIOD = 0.02
-"""Seconds between looks at the latest current shape once a plan has gone out (a tracker's
+LOOK_PERIOD = 0.02
+"""Seconds between looks at the latest current shape while a plan runs or ends (a tracker's
 rate is 10-60 Hz)."""
 
-
-def decode(observation):
-    """Return a received current shape (a Path's bytes, or a tracker's cloud) as points."""
-    msg = observation.message
-    if observation.from_tracker:
-        return FramedShape(msg.header.frame_id, messages.cloud_to_points(msg))
-    return messages.shape_from_path_bytes(msg, 'current shape')
-
-
-def point_count(msg):
-    """Return how many points a received current shape holds."""
-    return msg.width * msg.height if isinstance(msg, PointCloud2) else cdr.path_count(msg)
+CHANNELS = {Channel.PLAN: interface.PLAN_STATUS, Channel.OUTCOME: interface.OUTCOME_STATUS}
+"""The status name of each of the loop's channels."""
 
 
 class PlannerNode(Node):
@@ -62,19 +53,19 @@ class PlannerNode(Node):
     Plans every target from the latest current shape and streams the grippers' waypoints.
 
     Threads: the executor's callbacks validate requests (so a bad one is refused at once) and
-    publish; the :class:`~scope_ros.ros.worker.PlanWorker` solves on its own thread, so a long
-    solve does not hold up current shapes, new targets or the state status; a quick job (a
-    small ``scope`` plan) is solved in the target's callback when that thread is idle. A
-    finished job comes back to the executor through a guard condition; targets, publishing
-    plans and streaming their waypoints share one mutually exclusive callback group, so a
-    preempted stream cannot send after its successor started.
+    publish; the :class:`~scope_ros.planning.worker.PlanWorker` solves on its own thread, so a
+    long solve does not hold up current shapes, new targets or the state status; a quick job
+    (a small ``scope`` plan) is solved in the target's callback when that thread is idle. A
+    finished job comes back to the executor through a guard condition; targets, plans, timers
+    and cancels share one mutually exclusive callback group, so a preempted stream cannot send
+    after its successor started.
 
     Parameters
     ----------
     solver : object, optional
-        What solves a job: ``solver.solve(job) -> PlanResult``; :class:`Methods` by default.
-        If it has ``solver.quick(job) -> bool``, a quick job is solved on the executor's
-        thread when the solver thread is idle.
+        What solves a job: ``solver.solve(job) -> PlanResult``;
+        :class:`~scope_ros.planning.methods.Methods` by default. If it has ``solver.quick(job)
+        -> bool``, a quick job is solved on the executor's thread when the solver thread is idle.
     **kwargs
         Passed to :class:`rclpy.node.Node` (context, parameter_overrides, cli_args ...).
 
@@ -82,22 +73,23 @@ class PlannerNode(Node):
 
     def __init__(self, solver=None, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        # Read for every target: kept here, renewed once an update is accepted (26 lookups
-        # through rclpy took 50 us of the answer).
+        # Settings are built once per accepted update, not read from rclpy for every target.
         self._values = declare(self, PARAMETERS)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.solver = solver or Methods()
-        self.session = PlanningSession(decode)
-        self._stream_timers = []
-        self._ending_timer = None
-        group = self._plan_group = MutuallyExclusiveCallbackGroup()
+        self.loop = ClosedLoop(messages.observed_shape, Settings.from_values(self._values))
+        self._loop_timers, self._answer, self._logged = [], None, {}
+        self._handlers = {act.Submit: self._do_submit, act.OfferReplan: self._do_offer_replan,
+                          act.PublishPlan: self._do_publish_plan, act.SendPoses: self._do_send,
+                          act.Say: self._do_say, act.Log: self._do_log,
+                          act.Schedule: self._do_schedule, act.Answer: self._do_answer}
+        group = self._group = MutuallyExclusiveCallbackGroup()
         self.outputs = PlannerOutputs(self)
         # Best effort accepts both reliable and best-effort publishers (e.g. a perception
         # node using sensor QoS); only the latest shape matters. Paths are taken as their
         # bytes and read with numpy when planned from (rclpy's objects: 0.3 ms for 20 poses).
         self.create_subscription(Path, interface.CURRENT_SHAPE, self._on_current,
                                  qos_profile_sensor_data, raw=True)
-        # A tracker's ordered points; kept as they come, decoded only when planned from.
         self.create_subscription(PointCloud2, interface.CURRENT_SHAPE_CLOUD,
                                  lambda msg: self._on_current(msg, from_tracker=True),
                                  qos_profile_sensor_data)
@@ -107,38 +99,30 @@ class PlannerNode(Node):
         # On the steady clock: with use_sim_time and no /clock yet, ROS time stands still, and
         # the state status is what tells the user so.
         self.create_timer(1.0, self._report_state, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._solved_signal = self.create_guard_condition(
-            lambda: self._handle(self.worker.take()), callback_group=group)
-        # In the plan group: a cancel and a waypoint never interleave.
+        self._solved_signal = self.create_guard_condition(self._on_solved, callback_group=group)
         self.create_service(Trigger, interface.CANCEL, self._on_cancel, callback_group=group)
         self.create_service(Trigger, interface.RESET_CABLE_LENGTH, self._on_reset_length)
-        self.add_on_set_parameters_callback(self._on_new_length)
         self.worker = PlanWorker(self.solver.solve, self._solved_signal.trigger)
         self.get_logger().info('SCOPE planner ready: waiting for current_shape and target_shape')
+
+    # --- what tests and tools read ----------------------------------------------------------
 
     def param(self, name):
         """Return the current value of a parameter."""
         return self.get_parameter(name).value
 
-    def values(self):
-        """Return every planner parameter's value now, by name."""
-        return dict(self._values)
-
-    def _on_parameters_set(self, parameters):
-        self._values.update((p.name, p.value) for p in parameters if p.name in self._values)
-
-    plan = property(lambda self: self.session.plan, doc='The last plan sent (or replanned).')
-    plans = property(lambda self: self.session.plans, doc='Plans sent.')
-    requests = property(lambda self: self.session.requests, doc='Targets received.')
-    replans = property(lambda self: self.session.replans, doc='Replans streamed.')
-    replan_latency = property(lambda self: self.session.replan_latency,
+    plan = property(lambda self: self.loop.plan, doc='The last plan sent (or replanned).')
+    plans = property(lambda self: self.loop.counts.plans, doc='Plans sent.')
+    requests = property(lambda self: self.loop.counts.requests, doc='Targets received.')
+    replans = property(lambda self: self.loop.counts.replans, doc='Replans streamed.')
+    replan_latency = property(lambda self: self.loop.counts.replan_latency,
                               doc='Seconds the last replan took to be streamed.')
-    streaming = property(lambda self: self.session.stream is not None,
+    streaming = property(lambda self: self.loop.phase.streaming,
                          doc="Whether a plan's waypoints are going out.")
 
     def current_shape(self):
         """Return the latest current shape's points (M, 3), or None before the first."""
-        shape = self.session.current_shape()
+        shape = self.loop.observations.shape()
         return None if shape is None else shape.points
 
     def destroy_node(self):
@@ -154,255 +138,135 @@ class PlannerNode(Node):
         clock = self.get_clock()
         return clock.ros_time_is_active and clock.now().nanoseconds == 0
 
-    # --- inputs --------------------------------------------------------------------------------
+    # --- events -------------------------------------------------------------------------------
+
+    def _on_parameters_set(self, parameters):
+        self._values.update((p.name, p.value) for p in parameters if p.name in self._values)
+        self.loop.configure(Settings.from_values(self._values))
+        if any(p.name == 'cable_length' for p in parameters):
+            self.loop.reset_length()            # a new value renews the kept one
 
     def _on_current(self, msg, from_tracker=False):
-        self.session.observe(msg, self._now_ns(), from_tracker)
+        self.loop.observe(msg, self._now_ns(), from_tracker)
 
     def _on_target(self, data):
         received_at = time.perf_counter()
-        request_id = self.session.new_request()
-        values = self.values()
-        try:
-            if self._waiting_for_clock():
-                raise ShapeError('use_sim_time is true and no /clock message has come yet: a '
-                                 'plan could not be stamped or streamed; publish /clock or set '
-                                 'use_sim_time false')
-            self.session.check_fresh(values['max_shape_age'], self._now_ns())
-            target = messages.shape_from_path_bytes(data, 'target shape')
-            job = self.session.job(request_id, target, values, received_at)
-        except ValueError as error:  # ShapeError included: the request cannot be planned
-            self._report(request_id, Report(Level.ERROR, f'rejected: {error}'))
-            return
-        except Exception as error:  # noqa: B902 - a bad message must not kill the planner
-            self._report(request_id, Report(Level.ERROR, f'rejected: cannot read the target: '
-                                            f'{type(error).__name__}: {error}'))
-            return
-        # A quick job is solved here when the solver thread is idle (see Methods.quick).
-        quick = getattr(self.solver, 'quick', None)
-        if quick is not None and quick(job):
-            outcome = self.worker.solve_now(job)
-            if outcome is not None:
-                self._handle([outcome])
-                return
-        replaced = self.worker.submit(job)
-        if replaced is not None:
-            self._report_superseded(replaced)
+        self._act(self.loop.target(lambda: messages.shape_from_path_bytes(data, 'target shape'),
+                                   self._now_ns(), received_at, not self._waiting_for_clock()))
 
-    def _on_new_length(self, parameters):
-        if any(p.name == 'cable_length' for p in parameters):
-            self.session.renew_length()         # a new value renews the kept one
-        return SetParametersResult(successful=True)
+    def _on_solved(self):
+        for outcome in self.worker.take():
+            self._finished(outcome)
+
+    def _finished(self, outcome):
+        try:
+            self._act(self.loop.finished(outcome, self._now_ns()))
+        except Exception as error:  # noqa: B902 - a bad plan must not stop the planner
+            if not self.context.ok():
+                raise           # shut down mid-publish (Ctrl-C): nothing can be said
+            self._act(self.loop.not_published(outcome.job, error))
+
+    def _on_cancel(self, request, response):
+        self._act(self.loop.cancel(self._now_ns()))
+        response.success, response.message = self._answer.success, self._answer.message
+        return response
 
     def _on_reset_length(self, request_, response):
-        self.session.renew_length()
+        self.loop.reset_length()
         response.success = True
         response.message = 'cable length renewed: the next current shape sets it'
         self.get_logger().info(response.message)
         return response
 
-    # --- outputs (plan group) ------------------------------------------------------------------
+    def _waypoint_due(self):
+        self._act(self.loop.waypoint_due(self._now_ns()))
 
-    def _handle(self, outcomes):
-        for outcome in outcomes:
-            job = outcome.job
-            try:
-                if outcome.superseded:
-                    self._report_superseded(job)
-                elif job.is_replan:
-                    self._on_replanned(job, outcome.result)
-                else:
-                    self._on_planned(job, outcome.result)
-            except Exception as error:  # noqa: B902 - a bad plan must not stop the planner
-                if not self.context.ok():
-                    raise           # shut down mid-publish (Ctrl-C): nothing can be said
-                self._stop_stream()
-                self._report(job.request_id, Report(
-                    Level.ERROR, f'not published: {type(error).__name__}: {error}'))
+    def _replan_due(self):
+        self._act(self.loop.replan_due(self._now_ns(), self.worker.busy))
 
-    def _on_planned(self, job, result):
-        refusal = self.session.refusal(job, result)
-        if refusal is not None and job.recovery:
-            self._report(job.request_id, Report(
-                Level.WARN, f'gave up: the cable left its plan, and the plan from where it is '
-                f'failed: {refusal.message}'), interface.OUTCOME_STATUS)
-            return
-        if refusal is not None:
-            self._report(job.request_id, refusal)
-            return
-        self._stop_stream()
-        self._stop_ending()
-        self.session.accept(result)
-        stamp_ns = self._now_ns()
-        in_node = self.outputs.plan(result, job, stamp_ns) - job.received_at
-        self.session.stream_plan(job, result, stamp_ns)
-        self._send_waypoint()
-        if self.session.stream is not None:
-            self._stream_timers.append(self.create_timer(
-                job.settings.step_duration, self._send_waypoint, callback_group=self._plan_group))
-            rate = self.param('replan_rate')
-            if rate > 0.0:
-                self._stream_timers.append(self.create_timer(
-                    1.0 / rate, self._replan, callback_group=self._plan_group))
-            if self.session.watch is not None:
-                self._stream_timers.append(self.create_timer(
-                    ENDING_PERIOD, self._watch_plan, callback_group=self._plan_group))
-        report = planned_report(job, result, in_node)
-        if job.recovery:
-            # The target has its plan status already; its outcome comes after this plan.
+    def _look(self):
+        self._act(self.loop.look(self._now_ns()))
+
+    # --- actions ------------------------------------------------------------------------------
+
+    def _act(self, actions):
+        for action in actions:
+            self._handlers[type(action)](action)
+
+    def _do_submit(self, action):
+        # A quick job is solved here when the solver thread is idle (see Methods.quick).
+        quick = getattr(self.solver, 'quick', None)
+        if quick is not None and quick(action.job):
+            outcome = self.worker.solve_now(action.job)
+            if outcome is not None:
+                self._finished(outcome)
+                return
+        replaced = self.worker.submit(action.job)
+        if replaced is not None:
+            self._finished(Outcome(replaced, None))
+
+    def _do_offer_replan(self, action):
+        self.worker.offer_replan(action.job)
+
+    def _do_publish_plan(self, action):
+        job = action.job
+        published = self.outputs.plan(action.result, job, action.stamp_ns)
+        if action.announce is act.Announce.STATUS:
+            self._report(job.request_id, action.report(published - job.received_at))
+        elif action.announce is act.Announce.LOG:
+            report = action.report(published - job.received_at)
             self.get_logger().info(f'target {job.request_id}: planned again: {report.message}')
+
+    def _do_send(self, action):
+        self.outputs.poses(action.job, action.stamp_ns, action.poses)
+
+    def _do_say(self, action):
+        self._report(action.request_id, action.report, CHANNELS[action.channel])
+
+    def _do_log(self, action):
+        if action.throttled:
+            # A fault that repeats with every frame is said once a second, per kind.
+            now, last = time.monotonic(), self._logged.get(action.kind)
+            if last is not None and now - last < 1.0:
+                return
+            self._logged[action.kind] = now
+        # rclpy refuses a logging call site that changes severity: one call per severity.
+        if action.level is Level.OK:
+            self.get_logger().info(action.text)
+        elif action.level is Level.WARN:
+            self.get_logger().warning(action.text)
         else:
-            self._report(job.request_id, report)
+            self.get_logger().error(action.text)
 
-    def _on_replanned(self, job, result):
-        use = self.session.accept_replan(job, result)
-        if use.warning:
-            self.get_logger().warning(use.warning, throttle_duration_sec=1.0)
-        if use.used:
-            self.outputs.plan(result, job, job.replan.step0_due_ns)
-
-    def _replan(self):
-        """Queue a replan of the streaming plan from the latest current shape (closed loop)."""
-        if self.worker.busy:
-            return
-        try:
-            job = self.session.replan_job(self.values(), self._now_ns())
-        except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
-            self.get_logger().warning(f'no replan: {error}', throttle_duration_sec=1.0)
-            return
-        if job is not None:
-            self.worker.offer_replan(job)
-
-    def _on_cancel(self, request, response):
-        stream = self._stop_stream()
-        ending = self._stop_ending() if stream is None else None
-        if ending is not None:
-            response.success = True
-            response.message = (f'cancelled: servoing of target {ending.job.request_id} '
-                                f'stopped after {ending.end.corrections} corrections')
-            self._report(ending.job.request_id, Report(Level.WARN, response.message),
-                         interface.OUTCOME_STATUS)
-            return response
-        if stream is None:
-            response.success, response.message = False, 'nothing to cancel: no plan is streaming'
-            return response
-        response.success, response.message = True, self.session.cancel_message(stream)
-        self._report(stream.job.request_id, Report(Level.WARN, response.message))
-        return response
-
-    def _stop_stream(self):
-        # A new plan replaces the stream of the old one: no stale waypoint after the switch.
-        for timer in self._stream_timers:
+    def _do_schedule(self, action):
+        # The timers asked for, each restarted now: a new plan's stream never sends a stale
+        # waypoint after the switch.
+        for timer in self._loop_timers:
             timer.cancel()
             self.destroy_timer(timer)
-        self._stream_timers = []
-        return self.session.stop()
+        self._loop_timers = [
+            self.create_timer(period, callback, callback_group=self._group)
+            for callback, period in ((self._waypoint_due, action.waypoints),
+                                     (self._replan_due, action.replans),
+                                     (self._look, LOOK_PERIOD if action.look else None))
+            if period is not None]
 
-    def _send_waypoint(self):
-        stream = self.session.stream
-        if stream is None:
-            return
-        self.outputs.waypoint(stream, stream.take())
-        if stream.done:
-            self._stop_stream()
-            # The plan has gone out: judge where the cable comes to rest, and servo it.
-            self._start_ending(stream)
-
-    def _start_ending(self, stream, departure=None):
-        self.session.end_plan(stream, self._now_ns(), departure)
-        self._ending_timer = self.create_timer(
-            ENDING_PERIOD, self._end_plan, callback_group=self._plan_group)
-
-    def _watch_plan(self):
-        """Stop a running plan the cable has left; once at rest it is planned again."""
-        try:
-            departure = self.session.watch_step()
-        except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
-            self.get_logger().warning(f'watching the plan: {error}', throttle_duration_sec=1.0)
-            return
-        if departure is None:
-            return
-        stream = self._stop_stream()
-        if stream is None:
-            return
-        self.get_logger().warning(
-            f'target {stream.job.request_id}: the cable left its plan on the way to step '
-            f'{departure.step} of {len(stream.positions) - 1}: '
-            f'{1e3 * departure.deviation:.1f} mm from every planned shape so far, beyond '
-            f'plan_deviation {1e3 * stream.job.settings.plan_deviation:.1f} mm; the grippers '
-            'stop, and once the cable is at rest it is planned again from there')
-        self._start_ending(stream, departure)
-
-    def _end_plan(self):
-        ending = self.session.ending
-        try:
-            step = self.session.ending_step()
-        except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
-            self.get_logger().warning(f'servoing: {error}', throttle_duration_sec=1.0)
-            return
-        if ending is None or step is None:
-            return
-        if step.replan:
-            self._stop_ending()
-            try:
-                job = self.session.recovery_job(ending)
-            except ValueError as error:
-                self._report(ending.job.request_id, Report(
-                    Level.WARN, f'gave up: the cable left its plan and cannot be planned from: '
-                    f'{error}'), interface.OUTCOME_STATUS)
-                return
-            if ending.departure is None:
-                self.get_logger().warning(
-                    f'target {job.request_id}: servoed, the cable stays {1e3 * step.error:.1f} '
-                    f'mm from the target, predicted {1e3 * ending.predicted:.1f} mm: it left '
-                    'the plan (another buckling mode?); planning again from where it is')
-            else:
-                self.get_logger().info(
-                    f'target {job.request_id}: the cable is at rest {1e3 * step.error:.1f} mm '
-                    'from the target: planning again from where it is')
-            replaced = self.worker.submit(job)
-            if replaced is not None:
-                self._report_superseded(replaced)
-            return
-        if step.poses is not None:
-            self.outputs.poses(ending.job, self._now_ns(), step.poses)
-        if step.outcome is not None:
-            self._stop_ending()
-            self._report(ending.job.request_id, ending_report(ending, step),
-                         interface.OUTCOME_STATUS)
-
-    def _stop_ending(self):
-        if self._ending_timer is not None:
-            self._ending_timer.cancel()
-            self.destroy_timer(self._ending_timer)
-            self._ending_timer = None
-        return self.session.stop_ending()
+    def _do_answer(self, action):
+        self._answer = action
 
     # --- status --------------------------------------------------------------------------------
-
-    def _report_superseded(self, job):
-        self._report(job.request_id, Report(
-            Level.WARN, f'superseded: target {job.request_id} was replaced by a newer target '
-            'before its plan was published'))
 
     def _report(self, request_id, report, name=interface.PLAN_STATUS):
         text = f'target {request_id}: {report.message} ' + ' '.join(
             f'{k}={v}' for k, v in report.values)
-        # rclpy refuses a logging call site that changes severity: one call per severity.
-        if report.level is Level.OK:
-            self.get_logger().info(text)
-        elif report.level is Level.WARN:
-            self.get_logger().warning(text)
-        else:
-            self.get_logger().error(text)
-        self.outputs.status(name, Report(
-            report.level, report.message, (('request', request_id),) + tuple(report.values)))
+        self._do_log(act.Log(report.level, text, throttled=False))
+        self.outputs.status(name, dataclasses.replace(
+            report, values=(('request', request_id),) + tuple(report.values)))
 
     def _report_state(self):
         # Like diagnostic_updater's 1 Hz status: whether the planner can plan right now.
-        self.outputs.status(interface.STATE_STATUS, self.session.state_report(
-            self._now_ns(), self.param('max_shape_age'), self.worker.busy,
-            self._waiting_for_clock(), point_count))
+        self.outputs.status(interface.STATE_STATUS, self.loop.state(
+            self._now_ns(), self.worker.busy, self._waiting_for_clock(), messages.point_count))
 
 
 def main(args=None):

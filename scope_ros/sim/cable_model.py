@@ -3,25 +3,16 @@ Cable models for the mock gripper: how the cable's shape follows the grippers.
 
 A model is told the two grippers' poses and, where a plan is being followed, the planned shape
 at the grippers' progress; it returns the cable's shape (N, d). The ideal model takes the planned
-shape; a physical model (an elastic rod) would find the equilibrium with the ends clamped and
-may ignore the plan.
+shape; a physical model (an elastic rod) finds the equilibrium with the ends clamped and may
+ignore the plan. :mod:`scope_ros.sim.cables` has them by name.
 """
 
 import abc
-import dataclasses
 
 import numpy as np
 
 from scope_ros.core import shapes
 from scope_ros.rod.clamped import ClampedRod, EquilibriumError
-
-
-@dataclasses.dataclass
-class GripperPose:
-    """A gripper's pose: position (d,) and yaw (rad) of the cable end it clamps."""
-
-    position: np.ndarray
-    yaw: float = 0.0
 
 
 class CableModel(abc.ABC):
@@ -35,6 +26,12 @@ class CableModel(abc.ABC):
 
     """
 
+    time = 0.0
+    """Simulated seconds so far (a model that moves in time counts them)."""
+
+    engine_warnings = 0
+    """A physics engine's warnings so far (a model that has an engine counts them)."""
+
     def __init__(self, shape):
         self._shape = np.array(shape, dtype=float)
 
@@ -43,15 +40,23 @@ class CableModel(abc.ABC):
         """Return the cable's current shape, an (N, d) array (a copy)."""
         return self._shape.copy()
 
+    def settle(self, most=0.0):
+        """
+        Hold the grippers still until the cable rests (at most ``most`` s); return its shape.
+
+        A quasi-static model is at rest after every update.
+        """
+        return self.shape
+
     @abc.abstractmethod
-    def update(self, left, right, planned_shape=None, dt=0.0):
+    def update(self, poses, planned_shape=None, dt=0.0):
         """
         Move the cable for new gripper poses and return its shape (N, d).
 
         Parameters
         ----------
-        left, right : GripperPose
-            The poses of the grippers holding node 0 and node N-1.
+        poses : scope_ros.core.poses.GripperPoses
+            The poses of the grippers holding node 0 and node N-1, now.
         planned_shape : numpy.ndarray, shape (N, d), optional
             The plan's shape at the grippers' progress, when a plan is followed.
         dt : float
@@ -76,7 +81,7 @@ class IdealCable(CableModel):
         super().__init__(shape)
         self.cable_length = float(shapes.length(self._shape))
 
-    def update(self, left, right, planned_shape=None, dt=0.0):
+    def update(self, poses, planned_shape=None, dt=0.0):
         """Take the planned shape, at the cable's length, if there is one (see base class)."""
         if planned_shape is not None:
             self._shape = shapes.at_length(planned_shape, self.cable_length)
@@ -126,7 +131,7 @@ class ElasticRod(CableModel):
         """Return every node of the rod (M, 2) (a copy)."""
         return self._nodes.copy()
 
-    def update(self, left, right, planned_shape=None, dt=0.0):
+    def update(self, poses, planned_shape=None, dt=0.0):
         """
         Clamp the ends to the grippers and settle the rest (the plan is not used; quasi-static).
 
@@ -136,8 +141,7 @@ class ElasticRod(CableModel):
             When no equilibrium is found at all; the cable keeps its last shape.
 
         """
-        poses = np.concatenate([np.asarray(left.position, dtype=float)[:2], [left.yaw],
-                                np.asarray(right.position, dtype=float)[:2], [right.yaw]])
+        poses = poses.vector()
         # A real cable goes through every pose between the last and these: the rod is
         # followed along them in small increments, so that it stays on the branch it was on.
         before = self.rod.poses_of(self._shape)
@@ -149,14 +153,3 @@ class ElasticRod(CableModel):
             self._nodes = self.rod.equilibrium(self._nodes, poses).nodes
         self._shape = self.rod.coarse(self._nodes)
         return self.shape
-
-
-def mujoco_cable(shape, **options):
-    """Return a :class:`scope_ros.sim.mujoco_cable.MujocoCable` (MuJoCo loads only for it)."""
-    from scope_ros.sim.mujoco_cable import CableProperties, MujocoCable
-    subdivisions = options.pop('subdivisions', 3)
-    return MujocoCable(shape, CableProperties(**options), subdivisions)
-
-
-CABLE_MODELS = {'ideal': IdealCable, 'elastic_rod': ElasticRod, 'mujoco': mujoco_cable}
-"""Cable models by their ``cable_model`` parameter name."""

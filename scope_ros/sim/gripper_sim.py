@@ -7,28 +7,35 @@ known even when the grippers do not move between two steps. Nothing here imports
 """
 
 import collections
+import dataclasses
 
 import numpy as np
+from scope_ros.core.poses import GripperPoses, slerp
 from scope_ros.core.shapes import shape_at
 from scope_ros.rod.clamped import EquilibriumError
-from scope_ros.sim.cable_model import CABLE_MODELS, GripperPose
+from scope_ros.sim.cables import CABLE_MODELS
 
 SIDES = ('left_gripper', 'right_gripper')
+
+
+@dataclasses.dataclass
+class _Gripper:
+    """Where one gripper is: its position (d,) and orientation (a quaternion x, y, z, w)."""
+
+    position: np.ndarray
+    quaternion: np.ndarray
 
 
 class _Target:
     """A gripper's current waypoint: where it moves from and to, and the steps they are at."""
 
-    def __init__(self, origin, origin_yaw, position, yaw, step, origin_progress):
-        self.origin = np.array(origin, dtype=float)
-        # The turn to make, the short way round, so the yaw can follow the motion.
-        self.origin_yaw = float(origin_yaw)
-        self.turn = float(np.angle(np.exp(1j * (yaw - origin_yaw))))
+    def __init__(self, origin, position, quaternion, step, origin_progress):
+        self.origin = _Gripper(origin.position.copy(), origin.quaternion.copy())
         self.position = np.array(position, dtype=float)
-        self.yaw = float(yaw)
+        self.quaternion = np.array(quaternion, dtype=float)
         self.step = step
         self.origin_progress = origin_progress
-        self.distance = float(np.linalg.norm(self.position - self.origin))
+        self.distance = float(np.linalg.norm(self.position - self.origin.position))
 
 
 class MockGripper:
@@ -42,7 +49,7 @@ class MockGripper:
     max_speed : float
         Largest speed (m/s) of each gripper.
     cable_model : str
-        A name in :data:`scope_ros.cable_model.CABLE_MODELS`.
+        A name in :data:`scope_ros.sim.cables.CABLE_MODELS`.
     workspace : array_like, shape (d, 2), optional
         Lower and upper bound of each coordinate the grippers can reach (m); unbounded if None.
     shape_noise : float
@@ -70,10 +77,9 @@ class MockGripper:
         shape = np.array(shape, dtype=float)
         self.model = CABLE_MODELS[cable_model](shape, **model_options)
         self.max_speed = float(max_speed)
-        seg = np.diff(shape, axis=0)
-        self.poses = {
-            SIDES[0]: GripperPose(shape[0].copy(), float(np.arctan2(seg[0, 1], seg[0, 0]))),
-            SIDES[1]: GripperPose(shape[-1].copy(), float(np.arctan2(seg[-1, 1], seg[-1, 0])))}
+        held = GripperPoses.of(shape)
+        self.grippers = {side: _Gripper(held.positions[j].copy(), held.quaternions[j].copy())
+                         for j, side in enumerate(SIDES)}
         self.trajectory = None
         self.progress = 0.0
         self._plan_stamp = None
@@ -91,6 +97,12 @@ class MockGripper:
     def shape(self):
         """Return the cable's current shape, an (N, d) array."""
         return self.model.shape
+
+    @property
+    def poses(self):
+        """Return where the grippers are now (GripperPoses, left then right)."""
+        return GripperPoses(np.stack([self.grippers[side].position for side in SIDES]),
+                            np.stack([self.grippers[side].quaternion for side in SIDES]))
 
     def observed(self):
         """Return the shape as a tracker reports it: with its noise (``shape_noise``)."""
@@ -111,9 +123,10 @@ class MockGripper:
         self.progress = 0.0
         self._targets = dict.fromkeys(SIDES)
 
-    def add_waypoint(self, side, position, yaw, stamp_ns):
-        """Queue a waypoint for one gripper; it is followed once its plan is known."""
-        self._pending[side].append((np.array(position, dtype=float), float(yaw), int(stamp_ns)))
+    def add_waypoint(self, side, position, quaternion, stamp_ns):
+        """Queue a waypoint (position, quaternion x, y, z, w) for one gripper, stamped."""
+        self._pending[side].append((np.array(position, dtype=float),
+                                    np.array(quaternion, dtype=float), int(stamp_ns)))
 
     def _step_of(self, stamp_ns):
         """Return the step a waypoint stamp is due at: -1 for an older plan, None if unknown."""
@@ -135,12 +148,12 @@ class MockGripper:
             step = self._step_of(queue[0][2])
             if step is None:
                 break           # for a plan not received yet: keep it
-            position, yaw, _ = queue.popleft()
+            position, quaternion, _ = queue.popleft()
             if step >= 0:
-                newest = (position, yaw, step)
+                newest = (position, quaternion, step)
         if newest is None:
             return
-        position, yaw, step = newest
+        position, quaternion, step = newest
         if self.workspace is not None:
             clamped = np.clip(position, self.workspace[:, 0], self.workspace[:, 1])
             if not np.array_equal(clamped, position):
@@ -156,8 +169,8 @@ class MockGripper:
                 self.warnings.append(
                     f'{side} waypoint {step} needs {speed:.3f} m/s, beyond max_speed '
                     f'{self.max_speed:.3f} m/s: the gripper follows at max_speed')
-        self._targets[side] = _Target(self.poses[side].position, self.poses[side].yaw, position,
-                                      yaw, step, self.progress)
+        self._targets[side] = _Target(self.grippers[side], position, quaternion, step,
+                                      self.progress)
 
     def advance(self, dt):
         """Move the grippers for ``dt`` seconds and update the cable; return its shape (N, d)."""
@@ -169,17 +182,19 @@ class MockGripper:
             if target is None:
                 side_progress.append(self.progress)
                 continue
-            pose = self.poses[side]
-            offset = target.position - pose.position
+            gripper = self.grippers[side]
+            offset = target.position - gripper.position
             remaining = float(np.linalg.norm(offset))
             if remaining <= reach:
-                pose.position = target.position.copy()
+                gripper.position = target.position.copy()
                 remaining = 0.0
             else:
-                pose.position = pose.position + offset * (reach / remaining)
+                gripper.position = gripper.position + offset * (reach / remaining)
                 remaining -= reach
             done = 1.0 if target.distance <= 1e-12 else 1.0 - remaining / target.distance
-            pose.yaw = target.yaw if done >= 1.0 else target.origin_yaw + done * target.turn
+            # The gripper turns as it moves, the short way round, at the same fraction.
+            gripper.quaternion = (target.quaternion.copy() if done >= 1.0 else
+                                  slerp(target.origin.quaternion, target.quaternion, done))
             side_progress.append(
                 target.origin_progress + (target.step - target.origin_progress) * done)
         planned = None
@@ -187,7 +202,7 @@ class MockGripper:
             self.progress = max(self.progress, min(side_progress))
             planned = shape_at(self.trajectory, self.progress)
         try:
-            return self.model.update(self.poses[SIDES[0]], self.poses[SIDES[1]], planned, dt)
+            return self.model.update(self.poses, planned, dt)
         except EquilibriumError as error:
             # The grippers moved on; the cable keeps its last shape until it can follow.
             self.warnings.append(f'the cable model found no equilibrium: {error}')

@@ -20,6 +20,7 @@ import dataclasses
 import numpy as np
 
 from scope_ros.core import shapes
+from scope_ros.core.poses import GripperPoses
 from scope_ros.sim.cable_model import CableModel
 
 TIMESTEP = 2e-3
@@ -121,9 +122,9 @@ def _keep(message):
     ENGINE_MESSAGES.append(str(message).strip())
 
 
-def _quaternion(yaw):
-    """Return the unit quaternion (w, x, y, z) of a rotation by ``yaw`` about z."""
-    return np.array([np.cos(yaw / 2.0), 0.0, 0.0, np.sin(yaw / 2.0)])
+def _mujoco_quaternion(quaternion):
+    """Return a quaternion in ROS's order (x, y, z, w) in MuJoCo's (w, x, y, z)."""
+    return np.roll(np.asarray(quaternion, dtype=float), 1)
 
 
 class MujocoCable(CableModel):
@@ -146,11 +147,11 @@ class MujocoCable(CableModel):
         import mujoco
         super().__init__(shape)
         mujoco.set_mju_user_warning(_keep)
+        self.cable = cable or CableProperties()
         if self._shape.shape[1] != 2 or len(self._shape) < 3:
             raise ValueError('the MuJoCo cable is planar, of at least 3 nodes; got a shape of '
                              f'{self._shape.shape}')
         self._mujoco = mujoco
-        self.cable = cable or CableProperties()
         self.subdivisions = s = int(subdivisions)
         self.length = float(shapes.length(self._shape))
         self.vertices = (len(self._shape) - 1) * s + 1
@@ -175,7 +176,7 @@ class MujocoCable(CableModel):
 
     @property
     def shape(self):
-        """Return the cable's N nodes (N, 2): every ``subdivisions``-th vertex, in the plane."""
+        """Return the cable's N nodes (N, d): every ``subdivisions``-th vertex (planar: x, y)."""
         return self.data.flexvert_xpos[::self.subdivisions, :2].copy()
 
     @property
@@ -195,46 +196,46 @@ class MujocoCable(CableModel):
         return float(np.abs(self.data.qvel).max())
 
     def place(self, shape, settle=True):
-        """Put the cable in ``shape`` (N, 2), its grippers at its end poses; let it settle."""
+        """Put the cable in ``shape`` (N, d), its grippers at its end poses; let it settle."""
         mujoco = self._mujoco
         shape = np.asarray(shape, dtype=float)
+        d = shape.shape[1]
         fraction = np.arange(self.subdivisions) / self.subdivisions
         vertices = np.concatenate([(shape[:-1, None] + fraction[None, :, None]
-                                    * np.diff(shape, axis=0)[:, None]).reshape(-1, 2),
+                                    * np.diff(shape, axis=0)[:, None]).reshape(-1, d),
                                    shape[-1:]])
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
         grid = self.data.flexvert_xpos.copy()           # the straight rest shape
-        for k in range(2):
+        for k in range(d):
             self.data.qpos[self._address + k] = vertices[:, k] - grid[:, k]
-        left, right = shapes.end_yaws(shape)
-        z = grid[0, 2]
-        self._poses = np.array([[*shape[0], left], [*shape[-1], right]])
-        for j in range(2):
-            self.data.mocap_pos[j] = [*self._poses[j, :2], z]
-            self.data.mocap_quat[j] = _quaternion(self._poses[j, 2])
+        self._z = grid[0, 2]                            # the grippers' height: the cable's
+        self.poses = GripperPoses.of(shape)
+        self._hold(self.poses)
         mujoco.mj_forward(self.model, self.data)
         if settle:
             self.settle()
 
+    def _hold(self, poses):
+        """Put the grippers (MuJoCo's mocap bodies) at ``poses`` (in the plane at its z)."""
+        for j in range(2):
+            position = poses.positions[j]
+            self.data.mocap_pos[j] = (position if len(position) == 3
+                                      else [*position[:2], self._z])
+            self.data.mocap_quat[j] = _mujoco_quaternion(poses.quaternions[j])
+
     def step(self, poses, duration):
         """
-        Move the grippers linearly to ``poses`` (2, 3: x, y, yaw each) over ``duration`` s.
+        Move the grippers linearly to ``poses`` (GripperPoses) over ``duration`` s.
 
-        The yaws turn the short way round. Returns the shape (N, 2) at the end.
+        They turn the short way round as they go. Returns the shape (N, 2) at the end.
         """
-        start = self._poses.copy()
-        move = np.asarray(poses, dtype=float) - start
-        move[:, 2] = np.angle(np.exp(1j * move[:, 2]))
+        start = self.poses
         steps = max(1, int(round(duration / TIMESTEP)))
-        z = self.data.mocap_pos[0, 2]
         for k in range(1, steps + 1):
-            now = start + move * (k / steps)
-            for j in range(2):
-                self.data.mocap_pos[j] = [now[j, 0], now[j, 1], z]
-                self.data.mocap_quat[j] = _quaternion(now[j, 2])
+            self._hold(start.interpolate(poses, k / steps))
             self._mujoco.mj_step(self.model, self.data)
-        self._poses = start + move
+        self.poses = poses
         self.time += steps * TIMESTEP
         return self.shape
 
@@ -251,87 +252,6 @@ class MujocoCable(CableModel):
 
     # --- the mock gripper's cable model -------------------------------------------------------
 
-    def update(self, left, right, planned_shape=None, dt=0.0):
+    def update(self, poses, planned_shape=None, dt=0.0):
         """Move the grippers to these poses over ``dt`` s of simulated time (the plan unused)."""
-        poses = np.array([[*np.asarray(left.position, dtype=float)[:2], left.yaw],
-                          [*np.asarray(right.position, dtype=float)[:2], right.yaw]])
         return self.step(poses, dt)
-
-
-@dataclasses.dataclass
-class MujocoExecution:
-    """
-    A plan's gripper poses executed open loop on the MuJoCo cable.
-
-    Attributes
-    ----------
-    executed : numpy.ndarray, shape (T, N, 2)
-        The cable's shape at every planned step, once at rest there.
-    planned_mean, planned_max : float
-        Mean and max node distance (m) between planned and executed shapes over the steps.
-    step_means : numpy.ndarray, shape (T,)
-        The mean node distance at each step.
-    final_mean, final_max : float
-        Mean and max node distance (m) from the final executed shape to the target.
-    simulated : float
-        Simulated seconds.
-    engine_warnings : int
-        MuJoCo's warnings on the way (MujocoCable.engine_warnings).
-
-    """
-
-    executed: np.ndarray
-    planned_mean: float
-    planned_max: float
-    step_means: np.ndarray
-    final_mean: float
-    final_max: float
-    simulated: float
-    engine_warnings: int = 0
-
-
-def execute(trajectory, start=None, target=None, cable=None, subdivisions=3, move_time=1.0,
-            settle_time=3.0):
-    """
-    Execute a plan's gripper poses on a MuJoCo cable starting in ``start``.
-
-    Each step's poses are reached linearly in ``move_time`` s, then the grippers hold still
-    until the cable is at rest (at most ``settle_time`` s), as a careful robot would run a plan.
-
-    Parameters
-    ----------
-    trajectory : numpy.ndarray, shape (T, N, 2)
-        The plan.
-    start : numpy.ndarray, shape (N, 2), optional
-        The cable's shape before the plan (its length the cable's); the plan's first shape by
-        default.
-    target : numpy.ndarray, shape (N, 2), optional
-        The shape wanted at the end; the plan's last shape by default.
-    cable : CableProperties, optional
-        The physical cable.
-    subdivisions : int
-        MuJoCo edges per segment.
-    move_time, settle_time : float
-        Seconds per step's move, and at most to settle after it.
-
-    Returns
-    -------
-    MujocoExecution
-
-    """
-    trajectory = np.asarray(trajectory, dtype=float)
-    target = trajectory[-1] if target is None else np.asarray(target, dtype=float)
-    simulated = MujocoCable(trajectory[0] if start is None else start, cable, subdivisions)
-    positions, yaws = shapes.gripper_poses(trajectory)
-    poses = np.concatenate([positions, yaws[..., None]], axis=-1)          # (T, 2, 3)
-    simulated.step(poses[0], move_time)
-    executed = [simulated.settle(settle_time)]
-    for pose in poses[1:]:
-        simulated.step(pose, move_time)
-        executed.append(simulated.settle(settle_time))
-    executed = np.array(executed)
-    distance = np.linalg.norm(executed - trajectory, axis=-1)
-    final_mean, final_max = shapes.shape_error(executed[-1], target)
-    return MujocoExecution(executed, float(distance.mean()), float(distance.max()),
-                           distance.mean(axis=1), final_mean, final_max, simulated.time,
-                           simulated.engine_warnings)

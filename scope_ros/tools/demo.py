@@ -22,11 +22,11 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from scope_ros.core import shapes
 from scope_ros.core.blas import limit_blas_threads
+from scope_ros.planning.methods import Method
 from scope_ros.ros import interface, messages
 from scope_ros.ros.interface import LATCHED, PLAN_STATUS, RELIABLE, STATE_STATUS
-from scope_ros.ros.methods import METHODS
 from scope_ros.sim import tasks
-from scope_ros.sim.cable_model import CABLE_MODELS
+from scope_ros.sim.cables import CABLE_MODELS
 from scope_ros.tools import figures
 from scope_ros.tools.processes import Client, config_file, executable, Processes
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -119,7 +119,7 @@ def parse_args(argv):
                         help='seconds per planned step (default: 0.2)')
     parser.add_argument('--output-dir', default='output', help='where the figure and logs go')
     parser.add_argument('--timeout', type=float, default=60.0, help='seconds to wait in all')
-    parser.add_argument('--method', default='scope_physical', choices=METHODS,
+    parser.add_argument('--method', default='scope_physical', choices=[m.value for m in Method],
                         help="the planner's method (default scope_physical; scope: the paper's)")
     parser.add_argument('--cable-model', default='elastic_rod', choices=tuple(CABLE_MODELS),
                         help="the mock gripper's cable (default elastic_rod)")
@@ -137,10 +137,12 @@ def run(args):
     with Client() as ros, Processes(args.output_dir) as processes:
         monitor = ros.spin(Monitor(context=ros.context))
         began = time.monotonic()
+        # A physical method plans best from the angle guide; the others as the paper does.
+        guide = 'angle' if Method(args.method).capabilities.physical else 'linear'
         processes.start('planner', [
             '--ros-args', '--params-file', config_file('planner.yaml'),
             '-p', f'step_duration:={args.step_duration}', '-p', f'method:={args.method}',
-            '-p', f'guide:={"angle" if args.method == "scope_physical" else "linear"}'])
+            '-p', f'guide:={guide}'])
         processes.start('mock_gripper', [
             '--ros-args', '--params-file', config_file('mock_gripper.yaml'),
             '-p', f'initial_shape:={start_name}', '-p', 'initial_placement:=start',

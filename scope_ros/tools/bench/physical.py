@@ -16,8 +16,9 @@ import numpy as np
 
 from scope_ros import baseline
 from scope_ros.core import motion, Planner, shapes
+from scope_ros.core.poses import GripperPoses
 from scope_ros.physical import PhysicalPlanner
-from scope_ros.sim import mujoco_cable, tasks
+from scope_ros.sim import execution, tasks
 from scope_ros.tools.bench.timing import timed
 from scope_ros.tools.report import ms, progress
 
@@ -90,10 +91,10 @@ def run(num_points=20, num_steps=20, repeats=10, energy_repeats=2):
 
 def _executed(result, start, target, length):
     """Return the MuJoCo execution's and the poses' measures of a successful plan."""
-    run = mujoco_cable.execute(result.trajectory, start, target, move_time=MOVE_TIME,
-                               settle_time=SETTLE_TIME)
+    run = execution.on_mujoco(result.trajectory, start, target, move_time=MOVE_TIME,
+                              settle_time=SETTLE_TIME)
     left, right = motion.gripper_motions(result.trajectory)
-    positions, yaws = shapes.gripper_poses(result.trajectory)
+    yaws = GripperPoses.of(result.trajectory).yaws
     turns = np.abs(np.degrees(np.diff(np.unwrap(yaws, axis=0), axis=0)))
     return {
         'executed_vs_planned_mean_m': run.planned_mean,
@@ -156,7 +157,8 @@ def figure(path, name, plans):
                           color='black')
         figures.plot_plan(row[0], planned, label='planned',
                           title=f'{name}, {guide} guide: planned and executed on MuJoCo')
-        positions, yaws = shapes.gripper_poses(planned)
+        held = GripperPoses.of(planned)
+        positions, yaws = held.positions, held.yaws
         arrow = 0.03 * float(shapes.length(planned[0]))
         for j, (label, colour) in enumerate((('left gripper', 'tab:red'),
                                             ('right gripper', 'tab:blue'))):

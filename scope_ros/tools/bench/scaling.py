@@ -14,6 +14,11 @@ import sys
 import numpy as np
 
 from scope_ros.core import guides, Planner
+from scope_ros.core.request import prepare
+from scope_ros.planning.methods import Method, Methods
+from scope_ros.planning.parameters import DEFAULTS
+from scope_ros.planning.settings import Settings
+from scope_ros.planning.worker import Job
 from scope_ros.sim import tasks
 from scope_ros.tools.bench.timing import timed
 from scope_ros.tools.cvxpy_models import CompiledPlanner
@@ -133,18 +138,13 @@ def _method_task(name, num_points):
 
 
 def method_point(method, guide, name, num_points, num_steps):
-    """Plan one task with ``method`` (scope_inextensible or scope_physical); return a dict."""
-    from scope_ros.physical import PhysicalPlanner
+    """Plan one task with a :class:`Method`, as the planner node does; return a dict."""
     start, target = _method_task(name, num_points)
-    planner = Planner()
-    if method == 'scope_physical':
-        physical = PhysicalPlanner(planner)
-        run = lambda: physical.plan(start, target, num_steps, guide=guide)    # noqa: E731
-    else:
-        run = lambda: planner.plan_inextensible(                               # noqa: E731
-            start, target, num_steps, guide=guide)
-    first, times, result = timed(run, 1)
-    return {'method': method, 'guide': guide, 'task': name, 'N': num_points, 'T': num_steps,
+    settings = Settings.from_values({**DEFAULTS, 'method': method.value, 'guide': guide,
+                                     'num_points': num_points, 'num_steps': num_steps})
+    job = Job(0, prepare(start, target, num_points, 1.0), settings, '')
+    first, times, result = timed(lambda: Methods().solve(job), 1)
+    return {'method': method.value, 'guide': guide, 'task': name, 'N': num_points, 'T': num_steps,
             'planned': bool(result.success), 'status': result.status.value,
             'reason': '' if result.success else result.reason,
             'iterations': int(result.iterations), 'time_s': float(np.median(times)),
@@ -152,21 +152,26 @@ def method_point(method, guide, name, num_points, num_steps):
                                 else float('nan'))}
 
 
-def run_methods(output_dir, progress=progress):
-    """Measure scope_inextensible and scope_physical, both guides, at every METHOD_SIZES."""
+def run_methods(output_dir, progress=progress, sizes=METHOD_SIZES, cases=METHOD_TASKS,
+                largest_physical=LARGEST_PHYSICAL):
+    """
+    Measure scope_inextensible and scope_physical, both guides, at every N x T of ``sizes``.
+
+    ``cases`` are the tasks; scope_physical is measured up to N T = ``largest_physical``.
+    """
     rows = []
-    for method in ('scope_inextensible', 'scope_physical'):
+    for method in (Method.INEXTENSIBLE, Method.PHYSICAL):
         for guide in ('angle', 'linear'):
-            for n, t in METHOD_SIZES:
-                if method == 'scope_physical' and n * t > LARGEST_PHYSICAL:
+            for n, t in sizes:
+                if method is Method.PHYSICAL and n * t > largest_physical:
                     continue
-                for name in METHOD_TASKS:
-                    progress(f'scaling: {method} {guide} {name} N={n} T={t}')
+                for name in cases:
+                    progress(f'scaling: {method.value} {guide} {name} N={n} T={t}')
                     rows.append(method_point(method, guide, name, n, t))
     for row in rows:
         coarse = next(r for r in rows if r['method'] == row['method']
                       and r['guide'] == row['guide'] and r['task'] == row['task']
-                      and (r['N'], r['T']) == METHOD_SIZES[0])
+                      and (r['N'], r['T']) == sizes[0])
         row['growth'] = row['time_s'] / coarse['time_s']
         row['allowed_growth'] = 2.0 * row['N'] * row['T'] / (coarse['N'] * coarse['T'])
     write_csv(os.path.join(output_dir, 'scaling_methods.csv'), rows)

@@ -3,20 +3,21 @@ Closed-loop shape control on a table (``benchmark --shape-control``), without RO
 
 A ``scope_physical`` plan is run on MuJoCo's cable lying on a table (gravity, friction, a
 stiffness unlike the planner's rod), observed by a tracker with noise at ``RATE`` Hz, in three
-ways:
+ways, each the planner node's own closed loop (:class:`~scope_ros.planning.loop.ClosedLoop`)
+with some of its parameters set:
 
-- ``open loop``: the plan's poses, one step every ``STEP`` s, then wait for the cable to rest;
-- ``replanning``: after every step the rest of the plan is planned again from the observed
-  shape with the same model (the node's ``replan_rate``);
-- ``feedback``: what the planner node does with ``servo`` on. During the plan every observation
-  is compared with the plan (:class:`~scope_ros.physical.monitor.PlanMonitor`); a cable that
-  left it is held until at rest and planned again from there, as is one that comes to rest
-  farther than ``recovery_deviation`` beyond the prediction; then the final poses are servoed
-  (:class:`~scope_ros.physical.servo.EndOfPlan`).
+- ``open loop``: ``servo`` off: the plan's poses, one step every ``STEP`` s, then the cable is
+  judged once at rest;
+- ``replanning``: ``servo`` off, ``replan_rate`` one per step: the remaining steps planned again
+  from the observed shape with the same model while the plan streams;
+- ``feedback``: the node's defaults: every observation is compared with the running plan, a
+  cable that left it is held until at rest and planned again from there, as is one that comes
+  to rest farther than ``recovery_deviation`` beyond the prediction; then the final poses are
+  servoed.
 
-The decisions are the node's classes and constants; what this module adds is the clock: the
-grippers move linearly over each step, and every ``1 / RATE`` s the cable is observed. A run's
-time is simulated time, so the figures do not depend on the machine's load.
+The runs go through :class:`~scope_ros.planning.simulation.Simulation`: the same decisions as
+the node's, on a simulated clock (the grippers move linearly to each pose sent over ``STEP`` s),
+so the figures do not depend on the machine's load.
 """
 
 import dataclasses
@@ -24,13 +25,9 @@ import enum
 
 import numpy as np
 
-from scope_ros.core import shapes
-from scope_ros.physical import PhysicalPlanner
-from scope_ros.physical.monitor import PlanMonitor
-from scope_ros.physical.servo import EndOfPlan, ServoSettings
-from scope_ros.ros.planner_parameters import DEFAULTS
-from scope_ros.ros.session import rest_deviation, watched
-from scope_ros.ros.worker import Settings
+from scope_ros.planning.parameters import DEFAULTS
+from scope_ros.planning.settings import Settings
+from scope_ros.planning.simulation import Robot, Simulation
 from scope_ros.sim.mujoco_cable import CableProperties, MujocoCable
 
 RATE = 30.0
@@ -44,11 +41,18 @@ NUM_STEPS = 20
 
 
 class Mode(enum.Enum):
-    """How a plan is run."""
+    """How a plan is run: each a setting of the planner's parameters."""
 
     OPEN_LOOP = 'open loop'
     REPLANNING = 'replanning'
     FEEDBACK = 'feedback'
+
+    @property
+    def parameters(self):
+        """Return the planner parameters this mode sets."""
+        return {Mode.OPEN_LOOP: {'servo': False},
+                Mode.REPLANNING: {'servo': False, 'replan_rate': 1.0 / STEP},
+                Mode.FEEDBACK: {}}[self]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,14 +88,15 @@ class Run:
     departures : int
         Times the cable was seen leaving its plan during execution.
     largest_deviation : float
-        The largest distance (m) of the observed cable from its plan near the moment
-        (:class:`~scope_ros.physical.monitor.PlanMonitor`) while plans ran.
+        The largest distance (m) of the observed cable from its plan near the moment while
+        plans ran.
     corrections : int
         Servo corrections sent.
     to_outcome : float
-        Seconds from the last plan's last waypoint to the outcome.
+        Seconds from the end of the last plan's last move (its last waypoint sent, then
+        ``STEP`` s to get there) to the outcome.
     total : float
-        Seconds from the first waypoint to the outcome.
+        Seconds from the target to the outcome.
     times, errors : numpy.ndarray
         The cable's error to the target (m) at every observation, and when.
 
@@ -111,131 +116,34 @@ class Run:
     errors: np.ndarray
 
 
-class _Session:
-    """The simulated cable, its tracker and the clock of one run."""
-
-    def __init__(self, start, target, table):
-        self.cable = MujocoCable(start, table.cable())
-        self.target = np.asarray(target, dtype=float)
-        self.noise = table.noise
-        self.rng = np.random.default_rng(table.seed)
-        self.now = 0.0
-        self.times, self.errors = [], []
-        self.monitors = []
-        self.observed = self.observe()
-
-    def observe(self):
-        """Return what the tracker sees now; record the true error."""
-        shape = self.cable.shape
-        self.times.append(self.now)
-        self.errors.append(shapes.shape_error(shape, self.target)[0])
-        self.observed = shape + self.rng.normal(0.0, self.noise, shape.shape)
-        return self.observed
-
-    def ticks(self, poses, duration):
-        """Move the grippers linearly to ``poses`` (2, 3) over ``duration``; yield observations."""
-        begin = self.cable._poses.copy()
-        move = np.asarray(poses, dtype=float).reshape(2, 3) - begin
-        move[:, 2] = np.angle(np.exp(1j * move[:, 2]))
-        count = max(1, int(round(duration * RATE)))
-        for k in range(1, count + 1):
-            self.cable.step(begin + move * (k / count), 1.0 / RATE)
-            self.now += 1.0 / RATE
-            yield self.observe()
-
-    def hold(self):
-        """Hold the grippers still for one observation; return it."""
-        return next(self.ticks(self.cable._poses, 1.0 / RATE))
-
-
-def _poses(trajectory):
-    """Return a plan's gripper poses (T, 2, 3): x, y, yaw."""
-    positions, yaws = shapes.gripper_poses(trajectory)
-    return np.concatenate([positions, yaws[..., None]], axis=-1)
-
-
-def run(start, target, mode, table=Table(), num_steps=NUM_STEPS, settings=None, **overrides):
-    """
-    Plan from ``start`` to ``target`` and run it on the table in ``mode``; return a :class:`Run`.
-
-    ``settings`` are the servo's (the node's defaults otherwise); ``overrides`` replace the
-    node's parameters (``plan_deviation``, ``recovery_deviation``).
-    """
+def settings(mode, num_steps=NUM_STEPS, num_points=20, **overrides):
+    """Return the planner's settings for ``mode``: its defaults, scope_physical, ``overrides``."""
     unknown = set(overrides) - set(DEFAULTS)
     if unknown:
         raise ValueError(f'not planner parameters: {sorted(unknown)}')
-    values = Settings.from_values({**DEFAULTS, 'method': 'scope_physical', **overrides})
-    servo = settings or ServoSettings(tolerance=values.servo_tolerance,
-                                      time_limit=values.servo_time_limit)
-    planner = PhysicalPlanner()
-    session = _Session(start, target, table)
-    length = float(shapes.length(start))
-    rod = planner.rod(len(start), length)
-    result = planner.plan(start, target, num_steps)
-    if not result.success:
-        raise RuntimeError(f'no plan: {result.reason}')
-    predicted = float(result.final_error)
-    plans, departures, recoveries = 1, 0, 0
-    while True:
-        poses = _poses(result.trajectory)
-        feedback = mode is Mode.FEEDBACK
-        sent, departed = _execute(session, poses, result, mode, planner, target, length,
-                                  feedback and watched(values, recoveries), values)
-        departures += departed
-        end = EndOfPlan(target, sent.ravel(), session.now, rod if feedback else None, servo,
-                        float(result.final_error),
-                        rest_deviation(values, recoveries) if feedback else np.inf,
-                        departed=departed)
-        step = end.observe(session.now, session.observed)
-        began = session.now
-        while step.outcome is None and not step.replan:
-            observed = (session.hold() if step.poses is None
-                        else list(session.ticks(step.poses, STEP))[-1])
-            step = end.observe(session.now, observed)
-        if step.replan:
-            recoveries += 1
-            plans += 1
-            result = planner.plan(session.observed, target, num_steps, cable_length=length)
-            if not result.success:
-                raise RuntimeError(f'no plan from where the cable left its plan: {result.reason}')
-            continue
-        largest = max(monitor.largest for monitor in session.monitors)
-        return Run(float(session.errors[-1]), float(step.error), predicted, step.outcome.value,
-                   plans, departures, largest, step.corrections, session.now - began, session.now,
-                   np.array(session.times), np.array(session.errors))
+    return Settings.from_values({
+        **DEFAULTS, 'method': 'scope_physical', 'num_steps': num_steps,
+        'num_points': num_points, 'step_duration': STEP, 'max_shape_age': 0.0,
+        **mode.parameters, **overrides})
 
 
-def _execute(session, poses, result, mode, planner, target, length, acts, values):
+def run(start, target, mode, table=Table(), num_steps=NUM_STEPS, **overrides):
     """
-    Send a plan's poses step by step; return the poses last sent and whether the cable left.
+    Plan from ``start`` to ``target`` and run it on the table in ``mode``; return a :class:`Run`.
 
-    Replanning replans the remaining steps from the observed shape after every step; where
-    ``acts``, a departure stops the plan there.
+    ``overrides`` replace the node's parameters (``plan_deviation``, ``recovery_deviation``).
     """
-    # Every run is watched (its deviation is reported); only where it acts is it stopped.
-    monitor = PlanMonitor(result.trajectory, session.now, STEP,
-                          values.plan_deviation if acts else np.inf)
-    session.monitors.append(monitor)
-    sent = poses[0]
-    k = 1
-    while k < len(poses):
-        departed = False
-        for observed in session.ticks(poses[k], STEP):
-            # The waypoint has gone out: the grippers finish its move, then hold.
-            departed = monitor.observe(session.now, observed) is not None or departed
-        sent = poses[k]
-        if departed:
-            return sent, True
-        remaining = len(poses) - 1 - k
-        if mode is Mode.REPLANNING and remaining >= 2:
-            again = planner.plan(session.observed, target, remaining + 1, cable_length=length,
-                                 warm_start=result)
-            if again.success:
-                result, poses, k = again, _poses(again.trajectory), 0
-                monitor = PlanMonitor(result.trajectory, session.now, STEP, np.inf)
-                session.monitors.append(monitor)
-        k += 1
-    return sent, False
+    robot = Robot(MujocoCable(start, table.cable()), STEP, table.noise, table.seed)
+    simulation = Simulation(robot, settings(mode, num_steps, len(start), **overrides), RATE)
+    done = simulation.run(target)
+    if done.outcome is None:
+        raise RuntimeError(f'no plan: {done.refusal.message}')
+    values = done.values
+    return Run(done.final_error, float(values.get('observed_final_error_m', np.nan)),
+               done.predicted_error,
+               values['outcome'], done.plans, done.departures, done.largest_deviation,
+               int(values.get('corrections', 0)), done.to_outcome - STEP, done.end,
+               done.times, done.errors)
 
 
 FRICTIONS = (0.0, 0.3, 0.5, 0.8)

@@ -15,14 +15,19 @@ import subprocess
 import time
 
 import numpy as np
+from scope_ros.planning.methods import Method
 from scope_ros.ros import interface, messages
 from scope_ros.sim import tasks
 from scope_ros.tools.bench.latency import LatencyClient, WAIT
 from scope_ros.tools.processes import Client, config_file, executable
 from std_msgs.msg import Header
 
-CASES = (('scope', 400), ('scope_inextensible', 100), ('scope_physical', 100), ('energy', 30))
+CASES = ((Method.SCOPE, 400), (Method.INEXTENSIBLE, 100), (Method.PHYSICAL, 100),
+         (Method.ENERGY, 30))
 """Each method, at a size whose plan takes seconds here (N = T, N for energy)."""
+
+MOCK = 'mock_gripper'
+"""The case of the mock gripper's process, as the table names it."""
 
 EXIT_LIMIT = 3.0
 """Seconds within which a process must exit after Ctrl-C."""
@@ -30,9 +35,9 @@ EXIT_LIMIT = 3.0
 
 def _arguments(method, size):
     """Return the planner's arguments for a long solve with ``method``."""
-    steps = 20 if method == 'energy' else size
+    steps = 20 if method is Method.ENERGY else size
     return ['--ros-args', '--params-file', config_file('planner.yaml'), '-p',
-            f'method:={method}', '-p', f'num_points:={size}', '-p', f'num_steps:={steps}',
+            f'method:={method.value}', '-p', f'num_points:={size}', '-p', f'num_steps:={steps}',
             '-p', 'step_duration:=0.5', '-p', 'guide:=linear']
 
 
@@ -85,7 +90,7 @@ def _run_planner(client, method, size, presses, rng, solve_time=None):
             return _statuses_since(client, sent, interface.PLAN_STATUS, lambda s: True)
         if solve_time is None:
             if not client.wait(answered):
-                raise RuntimeError(f'{method} at {size} never answered')
+                raise RuntimeError(f'{method.value} at {size} never answered')
             took, during = time.perf_counter() - sent, False
         else:
             # A random moment of the solve (a stress test's spread, not a synchronisation).
@@ -136,19 +141,20 @@ def run(output_dir, repeats=30, progress=print, seed=0):
     """Run every case ``repeats`` times with one and with two presses; return the rows."""
     rng = np.random.default_rng(seed)
     rows = []
-    cases = [(method, size) for method, size in CASES] + [('mock_gripper', 20)]
+    cases = list(CASES) + [(None, 20)]          # None: the mock gripper while it streams
     with Client() as ros:
         client = ros.spin(LatencyClient(context=ros.context))
         ros.spin(client.receiver)
         for method, size in cases:
             solve_time = None
-            if method != 'mock_gripper':
+            name = MOCK if method is None else method.value
+            if method is not None:
                 _, solve_time, _, _ = _run_planner(client, method, size, 1, rng)
-                progress(f'{method} at {size}: a plan takes {solve_time:.2f} s')
+                progress(f'{name} at {size}: a plan takes {solve_time:.2f} s')
             for presses in (1, 2):
                 codes, times, tracebacks, during = [], [], 0, 0
                 for k in range(repeats):
-                    if method == 'mock_gripper':
+                    if method is None:
                         code, took, output = _run_mock(client, presses, rng)
                         inside = True
                     else:
@@ -159,16 +165,16 @@ def run(output_dir, repeats=30, progress=print, seed=0):
                     during += inside
                     if 'Traceback' in output:
                         tracebacks += 1
-                        name = f'traceback_{method}_{presses}_{k}.log'
-                        with open(os.path.join(output_dir, name), 'w', encoding='utf-8') as f:
+                        log = f'traceback_{name}_{presses}_{k}.log'
+                        with open(os.path.join(output_dir, log), 'w', encoding='utf-8') as f:
                             f.write(output)
-                rows.append({'case': method, 'size': size, 'presses': presses, 'runs': repeats,
+                rows.append({'case': name, 'size': size, 'presses': presses, 'runs': repeats,
                              'during': during, 'tracebacks': tracebacks,
                              'nonzero_exits': sum(code != 0 for code in codes),
                              'exit_median_s': float(np.median(times)),
                              'exit_max_s': float(np.max(times)),
                              'over_limit': sum(t > EXIT_LIMIT for t in times)})
-                progress(f'{method} x{presses}: {rows[-1]}')
+                progress(f'{name} x{presses}: {rows[-1]}')
     return rows
 
 
@@ -179,8 +185,7 @@ def markdown(rows):
              f'| over {EXIT_LIMIT:.0f} s |',
              '|---|---|---|---|---|---|---|---|']
     for r in rows:
-        what = (r['case'] if r['case'] == 'mock_gripper'
-                else f"planner, {r['case']} ({r['size']})")
+        what = (r['case'] if r['case'] == MOCK else f"planner, {r['case']} ({r['size']})")
         lines.append(f"| {what} | {'once' if r['presses'] == 1 else 'again and again'} "
                      f"| {r['runs']} | {r['during']} | {r['tracebacks']} | {r['nonzero_exits']} "
                      f"| {r['exit_median_s']:.2f} / {r['exit_max_s']:.2f} | {r['over_limit']} |")

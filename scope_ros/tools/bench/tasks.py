@@ -15,8 +15,15 @@ import numpy as np
 
 from scope_ros import baseline
 from scope_ros.core import guides, Planner, segment_length_bound, shapes
+from scope_ros.core.request import prepare
 from scope_ros.physical import PhysicalPlanner
-from scope_ros.sim import execution, mujoco_cable, tasks
+from scope_ros.planning.methods import Methods
+from scope_ros.planning.parameters import DEFAULTS
+from scope_ros.planning.settings import Settings
+from scope_ros.planning.simulation import Robot, Simulation
+from scope_ros.planning.worker import Job
+from scope_ros.sim import execution, tasks
+from scope_ros.sim.cable_model import ElasticRod
 from scope_ros.tools.bench.timing import timed
 from scope_ros.tools.cvxpy_models import CompiledPlanner, plain_scope
 from scope_ros.tools.report import ms, progress
@@ -126,41 +133,49 @@ def run_task(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1):
     return rows, plans
 
 
+CLOSED_LOOP_STEP, CLOSED_LOOP_SUBSTEPS = 0.5, 5
+"""Seconds per step of the closed loop on the elastic rod, and the rod's quasi-static increments
+(its tracker's frames) per step."""
+
+
 def closed_loop_rows(name, num_points, num_steps):
-    """Run SCOPE and scope_physical open and closed loop on the elastic rod; return 4 rows."""
+    """
+    Run SCOPE and scope_physical open and closed loop on the elastic rod; return 4 rows.
+
+    Closed loop is the planner's own (ClosedLoop, offline on a simulated clock) with
+    ``replan_rate`` one per step and ``servo`` off: while a plan streams, the steps that remain
+    are planned again from the rod's shape.
+    """
     start, target = tasks.task(name, num_points)
-    planner = Planner()
-    physical = PhysicalPlanner(planner, subdivisions=ROD_SUBDIVISIONS)
     rows = []
-    for method in ('SCOPE (linear guide)', 'scope_physical (angle guide)'):
-        last = []
-
-        def plan(a, b, steps, method=method, last=last):
-            if method.startswith('SCOPE'):
-                result = planner.plan(a, b, steps, guide='linear')
-            else:      # replans start from the last plan, as the node's closed loop does
-                result = physical.plan(a, b, steps, cable_length=float(shapes.length(start)),
-                                       warm_start=last[-1] if last else None)
-            if not result.success:
-                raise RuntimeError(f'{name}: a {method} replan failed: {result.reason}')
-            last.append(result)
-            return result.trajectory
-
-        progress(f'{name}: {method} on the elastic rod, open and closed loop')
-        opened = execution.execute(plan(start, target, num_steps), target,
-                                   subdivisions=ROD_SUBDIVISIONS, start=start)
-        last.clear()
-        closed = execution.closed_loop(plan, start, target, num_steps,
-                                       subdivisions=ROD_SUBDIVISIONS)
-        rows += [{'task': name, 'method': method, 'loop': 'open',
+    for label, method, guide in (('SCOPE (linear guide)', 'scope', 'linear'),
+                                 ('scope_physical (angle guide)', 'scope_physical', 'angle')):
+        progress(f'{name}: {label} on the elastic rod, open and closed loop')
+        values = {**DEFAULTS, 'method': method, 'guide': guide, 'num_points': num_points,
+                  'num_steps': num_steps, 'rod_subdivisions': ROD_SUBDIVISIONS,
+                  'step_duration': CLOSED_LOOP_STEP, 'replan_rate': 1.0 / CLOSED_LOOP_STEP,
+                  'servo': False, 'max_shape_age': 0.0}
+        settings = Settings.from_values(values)
+        first = Methods().solve(Job(0, prepare(start, target, num_points, 1.0), settings, ''))
+        if not first.success:
+            raise RuntimeError(f'{name}: {label} failed: {first.reason}')
+        opened = execution.on_rod(first.trajectory, target, subdivisions=ROD_SUBDIVISIONS,
+                                  start=start)
+        robot = Robot(ElasticRod(start, subdivisions=ROD_SUBDIVISIONS), CLOSED_LOOP_STEP)
+        closed = Simulation(robot, settings, CLOSED_LOOP_SUBSTEPS / CLOSED_LOOP_STEP).run(target)
+        if closed.outcome is None:
+            raise RuntimeError(f'{name}: {label} closed loop: {closed.refusal.message}')
+        final = shapes.shape_error(robot.cable.shape, target)
+        latencies = np.array(closed.solve_times[1:]) if closed.replans else np.array([np.nan])
+        rows += [{'task': name, 'method': label, 'loop': 'open',
                   'final_mean_m': opened.final_mean, 'final_max_m': opened.final_max,
                   'replans': 0, 'latency_median_s': float('nan'),
                   'latency_max_s': float('nan')},
-                 {'task': name, 'method': method, 'loop': 'closed',
-                  'final_mean_m': closed.final_mean, 'final_max_m': closed.final_max,
-                  'replans': len(closed.latencies),
-                  'latency_median_s': float(np.median(closed.latencies)),
-                  'latency_max_s': float(np.max(closed.latencies))}]
+                 {'task': name, 'method': label, 'loop': 'closed',
+                  'final_mean_m': final.mean, 'final_max_m': final.worst,
+                  'replans': closed.replans,
+                  'latency_median_s': float(np.median(latencies)),
+                  'latency_max_s': float(np.max(latencies))}]
     return rows
 
 
@@ -188,10 +203,10 @@ def run_task_3d(name, num_points, num_steps, repeats, w_smooth=1.0, w_guide=0.1)
 def _row(task, method, first, times, trajectory, target, cable_length, extra=(), start=None):
     mean, worst = shapes.shape_error(trajectory[-1], target)
     nan = float('nan')
-    executed = (mujoco_cable.execute(trajectory, start, target, subdivisions=ROD_SUBDIVISIONS,
-                                     move_time=MOVE_TIME, settle_time=SETTLE_TIME)
+    executed = (execution.on_mujoco(trajectory, start, target, subdivisions=ROD_SUBDIVISIONS,
+                                    move_time=MOVE_TIME, settle_time=SETTLE_TIME)
                 if trajectory.shape[-1] == 2 else                 # MuJoCo's cable is planar
-                mujoco_cable.MujocoExecution(None, nan, nan, None, nan, nan, nan))
+                execution.Execution(None, nan, nan, None, nan, nan))
     paper = PAPER.get(task)
     paper_time = paper_error = ''
     if paper:

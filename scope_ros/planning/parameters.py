@@ -1,8 +1,35 @@
-"""The planner node's parameters: names, defaults (config/planner.yaml), descriptions, ranges."""
+"""
+The planner's parameters as data: names, defaults (config/planner.yaml), descriptions, ranges.
+
+A :class:`Spec` row is plain Python, so the ROS-free planner (its settings, the offline runner,
+the benchmark) reads the same table the node declares (:func:`scope_ros.ros.parameters.declare`
+turns each row into a ParameterDescriptor).
+"""
+
+import dataclasses
 
 from scope_ros.core import guides
-from scope_ros.ros.methods import METHODS
-from scope_ros.ros.parameters import Spec
+from scope_ros.planning.methods import Method
+
+
+@dataclasses.dataclass(frozen=True)
+class Spec:
+    """One parameter: name, default, description, and optional range or choices."""
+
+    name: str
+    default: object
+    description: str
+    low: object = None
+    high: object = None
+    choices: tuple = ()
+
+    def check(self, value):
+        """Return the reason ``value`` is refused, or None if it is acceptable."""
+        if self.choices and value not in self.choices:
+            return (f'{self.name} must be one of {", ".join(map(str, self.choices))}; '
+                    f'got {value!r}')
+        return None
+
 
 PARAMETERS = (
     Spec('num_points', 20, 'N: nodes per shape; inputs of another size are resampled to it',
@@ -21,7 +48,7 @@ PARAMETERS = (
          '(SCOPE, then convex refinements to every segment at its length), scope_physical '
          '(gripper poses whose elastic-rod equilibria follow the refined plan: the shapes the '
          'cable takes; planar) or energy (the energy-based baseline, for comparison; planar, '
-         'seconds per plan)', choices=METHODS),
+         'seconds per plan)', choices=tuple(m.value for m in Method)),
     Spec('rod_subdivisions', 3, "scope_physical: links per cable segment of the planner's "
          'elastic rod (the mock gripper has its own)', 1, 10),
     Spec('stretch_stiffness', 2e4, "scope_physical: the planner's rod in stretch, EA (N); a "

@@ -1,9 +1,8 @@
 """
-The planner's state machines without ROS: the job queue, the solver thread, the waypoint stream.
+The jobs and the solver thread: what is solved when, and which request supersedes which.
 
-The planner node (:mod:`scope_ros.ros.planner_node`) converts messages and publishes; everything
-that decides what is planned when, which request supersedes which, and which waypoint goes out
-in which slot lives here, as plain classes with dataclass state, tested without rclpy.
+Plain classes with dataclass state, tested without rclpy; the planner node owns a
+:class:`PlanWorker` and hands its outcomes to the closed loop (:mod:`scope_ros.planning.loop`).
 
 Rules:
 
@@ -12,8 +11,6 @@ Rules:
 - A replan (closed loop) is queued only when the solver is idle and no outcome waits; it never
   supersedes a request, and a request replaces a waiting replan, or drops a running one when it
   finishes, without a report.
-- A stream sends waypoint k at ``stamp + k * step``; a replan's step 0 is the slot the grippers
-  were heading for when it was queued, so the stream goes on in its own slots without a jump.
 """
 
 import collections
@@ -22,43 +19,9 @@ import threading
 import time
 import typing
 
-import numpy as np
-from scope_ros.core import shapes
 from scope_ros.core.request import PlanRequest
 from scope_ros.core.result import failure, PlanResult, Status
-
-
-@dataclasses.dataclass(frozen=True)
-class Settings:
-    """The planner parameters one job is planned with, read when its request arrived."""
-
-    num_steps: int
-    step_duration: float
-    w_smooth: float
-    w_guide: float
-    guide: str
-    method: str
-    solver_time_limit: float
-    length_tolerance: float
-    planar_tolerance: float
-    rod_subdivisions: int
-    reach_tolerance: float
-    max_compression: float
-    stretch_stiffness: float
-    bend_stiffness: float
-    max_tension: float
-    min_stability: float
-    servo: bool = True
-    servo_tolerance: float = 1e-3
-    servo_time_limit: float = 30.0
-    recovery_deviation: float = 0.005
-    plan_deviation: float = 0.025
-    segment_tolerance: float = 0.001
-
-    @classmethod
-    def from_values(cls, values):
-        """Build from a mapping of parameter names to values (extra names are ignored)."""
-        return cls(**{field.name: values[field.name] for field in dataclasses.fields(cls)})
+from scope_ros.planning.settings import Settings
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +32,10 @@ class Replan:
     step0_due_ns: int
     queued_at: float
     """time.perf_counter() when it was queued (for its latency)."""
+
+    def latency(self):
+        """Return the seconds since the replan was queued."""
+        return time.perf_counter() - self.queued_at
 
 
 @dataclasses.dataclass
@@ -104,6 +71,11 @@ class Job:
     recovery: int = 0
     """For a plan from where the cable came to rest off its plan: the how-manieth (no status of
     its own: the target's outcome tells)."""
+
+    @property
+    def is_recovery(self):
+        """Tell whether this job plans a target again from where its cable came to rest."""
+        return self.recovery > 0
 
     @property
     def is_replan(self):
@@ -171,7 +143,7 @@ class PlanWorker:
         thread) waits for this solve and supersedes it.
         """
         with self._lock:
-            if self._pending is not None or self._solving is not None or self._done:
+            if not self._idle():
                 return None
             self._solving = job
         result = self._solve_safely(job)
@@ -188,11 +160,15 @@ class PlanWorker:
     def offer_replan(self, job):
         """Queue a replan if the solver is idle and no outcome waits; return whether it did."""
         with self._lock:
-            if self._pending is not None or self._solving is not None or self._done:
+            if not self._idle():
                 return False
             self._pending = job
             self._lock.notify_all()
             return True
+
+    def _idle(self):
+        """Tell (the lock held) that no job waits or is solved, and no outcome waits."""
+        return self._pending is None and self._solving is None and not self._done
 
     def take(self):
         """Return the outcomes finished since the last call, oldest first."""
@@ -237,100 +213,3 @@ class PlanWorker:
         except Exception as error:  # noqa: B902 - a solver bug must not kill the planner
             return failure(Status.SOLVER_ERROR, f'{type(error).__name__}: {error}',
                            cable_length=job.request.cable_length)
-
-
-@dataclasses.dataclass(frozen=True)
-class Waypoint:
-    """One step's waypoints: the step, its due time, the two grippers' poses (2, d)."""
-
-    step: int
-    due_ns: int
-    positions: np.ndarray
-    directions: np.ndarray
-
-
-@dataclasses.dataclass
-class Stream:
-    """
-    A plan's gripper poses going out one step per slot.
-
-    Attributes
-    ----------
-    positions, directions : numpy.ndarray, shape (T, 2, d)
-        The grippers' planned positions and end-segment directions.
-    stamp_ns : int
-        The plan's stamp: step k is due at ``stamp_ns + k * step_ns``.
-    step_ns : int
-        The slot length (ns).
-    job : Job
-        The job whose plan streams.
-    generation : int
-        Counts the plans of requests; replans keep their plan's.
-    next_step : int
-        The next step to send.
-    fresh : bool
-        Whether a replan replaced the poses since the last waypoint went out.
-
-    """
-
-    positions: np.ndarray
-    directions: np.ndarray
-    stamp_ns: int
-    step_ns: int
-    job: Job
-    generation: int
-    next_step: int = 0
-    fresh: bool = False
-
-    @classmethod
-    def of(cls, result, job, stamp_ns, generation):
-        """Return the stream of a plan stamped ``stamp_ns``."""
-        positions, directions = shapes.gripper_directions(result.trajectory)
-        return cls(positions, directions, int(stamp_ns),
-                   int(round(job.settings.step_duration * 1e9)), job, generation)
-
-    @property
-    def done(self):
-        """Tell whether every step has gone out."""
-        return self.next_step >= len(self.positions)
-
-    def due_ns(self, step):
-        """Return when a step is due (ns)."""
-        return self.stamp_ns + step * self.step_ns
-
-    def take(self):
-        """Return the next :class:`Waypoint` and move on."""
-        k = self.next_step
-        self.next_step, self.fresh = k + 1, False
-        return Waypoint(k, self.due_ns(k), self.positions[k], self.directions[k])
-
-    def replan_slot(self):
-        """
-        Return ``(step0_due_ns, num_steps)`` for a replan now, or None if none is worth it.
-
-        None while a replan's poses have not gone out yet, and with one step to go.
-        """
-        remaining = len(self.positions) - self.next_step
-        if self.fresh or self.next_step == 0 or remaining < 2:
-            return None
-        return self.due_ns(self.next_step - 1), remaining + 1
-
-    def replace(self, result, replan):
-        """
-        Stream a replan's poses from the next slot on; return whether it was in time.
-
-        The replan's step 0 is due at ``replan.step0_due_ns``; its step for the next slot is the
-        one due then. A replan finished after its last step's slot is not used.
-        """
-        due_next = self.due_ns(self.next_step)
-        next_step = int(round((due_next - replan.step0_due_ns) / self.step_ns))
-        if next_step >= len(result.trajectory):
-            return False
-        self.positions, self.directions = shapes.gripper_directions(result.trajectory)
-        self.stamp_ns, self.next_step, self.fresh = replan.step0_due_ns, next_step, True
-        return True
-
-
-def replan_latency(replan):
-    """Return the seconds since a replan was queued."""
-    return time.perf_counter() - replan.queued_at

@@ -1,0 +1,28 @@
+"""``method: scope_physical``: gripper poses whose stable rod equilibria follow the plan."""
+
+from scope_ros.physical import PhysicalPlanner
+from scope_ros.planning.methods import base
+from scope_ros.planning.methods.scope import options
+
+
+class Backend(base.Backend):
+    """Plans equilibria of the planner's rod; one :class:`PhysicalPlanner` per rod setting."""
+
+    def __init__(self, planner):
+        super().__init__(planner)
+        self._physical = {}
+
+    def physical(self, rod):
+        """Return the planner of a job's :class:`~scope_ros.planning.settings.RodSettings`."""
+        planner = self._physical.get(rod)
+        if planner is None:
+            planner = self._physical[rod] = PhysicalPlanner(
+                self.planner, rod.subdivisions, rod.stretch_stiffness, rod.bend_stiffness,
+                rod.max_tension, rod.min_stability)
+        return planner
+
+    def plan(self, request, settings, warm_start=None):
+        """Return the physical plan of a request; a replan starts from ``warm_start``."""
+        return self.physical(settings.rod).plan(request.start, request.target,
+                                                settings.num_steps,
+                                                **options(request, settings, warm_start))

@@ -209,30 +209,102 @@ def claimed_state(rod, poses, first, branch_from, other):
     return PoseState(poses, claimed + later, np.zeros(len(poses)), None, 0.0)
 
 
-def test_a_plan_through_a_fold_or_onto_another_branch_is_refused():
-    check = physical_planner.PhysicalPlanner.check
+def turned_arch():
+    """
+    Return a rod, its up and down arches and poses (20, 6) that turn the up arch's wrists down.
+
+    Turned to -1 rad in 20 steps, the up branch ends in a fold between steps 17 and 18, where
+    the cable snaps through to the down branch.
+    """
     rod = ClampedRod(20, 0.69, 3, stretch_stiffness=physical_planner.STRETCH_STIFFNESS)
     up, up_poses = arch(rod, 0.6)
     down, _ = arch(rod, -0.6)
-    # The grippers turn the up arch's wrists down, to -1 rad in 20 steps: the up branch ends
-    # in a fold between steps 17 and 18, where the cable snaps through to the down branch.
     turned = up_poses.copy()
     turned[[2, 5]] = -1.0, 1.0
-    poses = np.linspace(up_poses, turned, 20)
+    return rod, up, down, np.linspace(up_poses, turned, 20)
+
+
+def test_a_plan_through_a_fold_or_onto_another_branch_is_refused():
+    check = physical_planner.PhysicalPlanner.check
+    rod, up, down, poses = turned_arch()
+    up_poses = poses[0]
     snapped = rod.equilibrium(down, poses[-1]).nodes
-    reason, _, reached = check(rod, claimed_state(rod, poses, up, 18, snapped))
-    print(reason)
-    assert reason.startswith('the plan passes a fold of the rod: on its way from step 17 to '
-                             'step 18') and reached == 18
+    follow = check(rod, claimed_state(rod, poses, up, 18, snapped))
+    print(follow.fold)
+    assert follow.fold.startswith('the plan passes a fold of the rod: on its way from step 17 '
+                                  'to step 18') and follow.reached == 18
+    # Allowed to snap at its first move only: this one's is at step 18.
+    assert check(rod, claimed_state(rod, poses, up, 18, snapped), snap_start=True).fold
     # Up to step 17 the same plan keeps to the cable's branch: it passes.
-    assert check(rod, claimed_state(rod, poses[:18], up, 18, None))[0] is None
+    assert check(rod, claimed_state(rod, poses[:18], up, 18, None)).fold is None
     # Turned only to -0.6 rad the up arch holds; a plan that claims the down arch's branch
     # from step 4 on claims shapes the moving cable does not come to.
     poses = np.linspace(up_poses, up_poses * [1, 1, -1, 1, 1, -1], 10)
-    reason, followed, reached = check(rod, claimed_state(rod, poses, up, 4, down))
-    print(reason)
-    assert reason.startswith("the plan leaves the cable's branch between steps 3 and 4")
-    assert reached == 10 and followed[-1][len(up) // 2, 1] > 0.05     # still arched up
+    follow = check(rod, claimed_state(rod, poses, up, 4, down))
+    print(follow.fold)
+    assert follow.fold.startswith("the plan leaves the cable's branch between steps 3 and 4")
+    assert follow.reached == 10 and follow.followed[-1][len(up) // 2, 1] > 0.05  # arched up
+
+
+def test_a_cable_moved_past_a_fold_lands_where_the_rod_says_and_mujocos_cable_does():
+    check = physical_planner.PhysicalPlanner.check
+    rod, up, down, poses = turned_arch()
+    followed = rod.follow(up, poses[:18])
+    # The up branch ends between steps 17 and 18: the cable snaps, and lands on the down
+    # branch (the down arch's equilibrium there, found from the down arch, not by the snap).
+    landed = rod.snap(followed[17], poses[17], poses[18])
+    print(f'snaps at {landed.fraction:.3f} of the move')
+    assert 0.0 < landed.fraction < 1.0
+    down_there = rod.equilibrium(down, poses[18]).nodes
+    assert np.abs(landed.nodes - down_there).max() < 1e-9
+    # MuJoCo's cable, moved through the same poses, snaps too and comes to rest there: within
+    # the models' own difference on the way (0.3-0.7 mm on these steps).
+    shapes_planned = np.array([rod.coarse(nodes) for nodes in followed]
+                              + [rod.coarse(landed.nodes)])
+    run = execution.on_mujoco(shapes_planned, shapes_planned[0], move_time=MOVE,
+                              settle_time=SETTLE)
+    print(f'MuJoCo from the planned shapes, mm: {np.round(1e3 * run.step_means, 2)}')
+    assert run.step_means[-1] <= max(1e-3, run.step_means[:-1].max())
+    assert shapes.shape_error(run.executed[-1], rod.coarse(down_there)).mean < 1e-3
+    # A plan that starts at step 17 snaps at its first move: refused, unless allowed (a
+    # recovery), and then the cable, landed, is followed on to the plan's equilibria.
+    state = claimed_state(rod, poses[17:], followed[17], 1, landed.nodes)
+    assert check(rod, state).fold.startswith('the plan passes a fold of the rod')
+    allowed = check(rod, state, snap_start=True)
+    assert allowed.fold is None and allowed.snap == landed.fraction
+
+
+def test_a_cable_resting_in_a_w_is_planned_out_of_it_when_recovering():
+    # A cable jerked on a table came to rest in a W (recorded: test/data). Relaxed without
+    # friction, the rod's W has no fold-free way to the target's branch that the pose search
+    # finds: the first plan keeps the W to the end. Planned again as a recovery, the first
+    # move may snap the cable onto the plan's branch; MuJoCo's cable lands there too.
+    import pathlib
+    from scope_ros.core.request import prepare
+    from scope_ros.planning.methods import Methods
+    from scope_ros.planning.parameters import DEFAULTS
+    from scope_ros.planning.settings import Settings
+    from scope_ros.planning.worker import Job
+    start = np.loadtxt(pathlib.Path(__file__).parent / 'data' / 'w_at_rest.csv',
+                       delimiter=',')
+    _, target = tasks.task('QSW->HSW')
+    settings = Settings.from_values({**DEFAULTS, 'method': 'scope_physical'})
+    request = prepare(*(np.column_stack([s, np.zeros(len(s))]) for s in (start, target)),
+                      len(start), 1.0)
+    methods = Methods()
+    first = methods.solve(Job(1, request, settings, ''))
+    again = methods.solve(Job(1, request, settings, '', recovery=1))
+    print(f'first plan: {1e3 * first.final_error:.1f} mm ({first.warning}); as a recovery: '
+          f'{1e3 * again.final_error:.2f} mm ({again.warning})')
+    assert 'snaps' not in first.warning and first.final_error > 0.02
+    assert again.success and again.final_error < 1e-3 and 'first move snaps' in again.warning
+    run = execution.on_mujoco(again.trajectory, start, target, move_time=MOVE,
+                              settle_time=SETTLE)
+    print(f'MuJoCo from the W, mm: {np.round(1e3 * run.step_means, 2)}; '
+          f'final {1e3 * run.final_mean:.2f}')
+    # Left at step 0 where its W relaxes (not the rod's W: 21 mm apart), MuJoCo's cable lands
+    # on the plan at step 1 and follows it as closely as it follows any plan.
+    assert run.step_means[1:].max() < 2e-3 and run.final_mean < 1e-3
 
 
 def test_a_plan_whose_margin_stays_below_min_stability_is_warned_with_its_step():

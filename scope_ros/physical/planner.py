@@ -69,12 +69,16 @@ class Follow(typing.NamedTuple):
         The nodes it comes to at each step.
     reached : int
         The steps it reaches before a fold (all of them without one).
+    snap : float or None
+        Where the plan lets the cable snap at its first move: the fraction of that move at
+        which it does, after which it lands on the plan (None: no snap).
 
     """
 
     fold: typing.Optional[str]
     followed: np.ndarray
     reached: int
+    snap: typing.Optional[float] = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,7 +134,7 @@ class PhysicalPlanner:
         return ClampedRod(num_points, cable_length, self.subdivisions, **self.stiffness)
 
     def plan(self, start, target, num_steps, guide='angle', w_smooth=1.0, w_guide=0.1,
-             cable_length=None, warm_start=None, time_limit=None):
+             cable_length=None, warm_start=None, time_limit=None, snap_start=False):
         """
         Plan T stable equilibria of the rod from ``start`` (N, 2) towards ``target`` (N, 2).
 
@@ -138,7 +142,9 @@ class PhysicalPlanner:
         SCOPE plan). ``warm_start``, the last plan this planner made, when the plan replans its
         remaining steps from the cable's shape now (a closed-loop replan): its poses and
         equilibria are the first guesses, its reference the shapes to follow. ``time_limit``
-        bounds the plan.
+        bounds the plan. ``snap_start``, for a cable that came to rest off its plan (on another
+        branch of the rod's equilibria, perhaps, a W for a U), lets the first move snap it,
+        where it lands on the plan (checked: :meth:`check`); the plan then warns of it.
 
         Returns
         -------
@@ -203,7 +209,7 @@ class PhysicalPlanner:
                                              kept_directions, deadline)
             if state is None:
                 return timed_out(compiled)
-            fold, followed, reached = self.check(rod, state)
+            fold, followed, reached, snap = self.check(rod, state, snap_start)
             if fold is not None and seed is None:
                 # The guide's own shapes led the cable to a branch it leaves. The other
                 # guide's poses turn the wrists differently at the start: search from them,
@@ -216,9 +222,9 @@ class PhysicalPlanner:
                     search += iterations
                     if retry is None:
                         return timed_out(compiled)
-                    retried = self.check(rod, retry)
+                    retried = self.check(rod, retry, snap_start)
                     if retried.fold is None:
-                        state, (fold, followed, reached) = retry, retried
+                        state, (fold, followed, reached, snap) = retry, retried
             if fold is not None:
                 # Search again from the way the cable does go (to the fold, then holding
                 # still), taking only poses along which it comes to the equilibria planned.
@@ -231,7 +237,7 @@ class PhysicalPlanner:
                 search += iterations
                 if state is None:
                     return timed_out(compiled)
-                fold = self.check(rod, state).fold
+                fold, snap = self.check(rod, state).fold, None
         except EquilibriumError as error:
             return failed(Status.NOT_CONVERGED, f'no equilibrium path: {error}', compiled)
         if fold is not None:
@@ -241,7 +247,7 @@ class PhysicalPlanner:
         final_error = shapes.shape_error(trajectory[-1], target).mean
         tension = float(np.max(rod.stretch_stiffness * (
             np.linalg.norm(np.diff(state.nodes, axis=1), axis=-1) / rod.rest - 1.0)))
-        reason, warning = self._reason(rod, margins, final_error, tension)
+        reason, warning = self._reason(rod, margins, final_error, tension, snap)
         result = PlanResult(
             trajectory=trajectory, status=Status.CONVERGED, reason=reason, warning=warning,
             solve_time=time.perf_counter() - began, cable_length=cable_length,
@@ -291,7 +297,7 @@ class PhysicalPlanner:
         return state, iterations
 
     @staticmethod
-    def check(rod, state):
+    def check(rod, state, snap_start=False):
         """
         Return the :class:`Follow` of a plan: why the cable would not take its shapes, if not.
 
@@ -299,16 +305,29 @@ class PhysicalPlanner:
         small increments from the start (ClampedRod.follow), must come to every planned
         equilibrium (within BRANCH_MATCH). Where it finds no equilibrium to go on to, or snaps,
         a fold lies on its way (its nodes from there are the plan's); where it comes to
-        another, the plan's is a second equilibrium of those poses it cannot reach.
+        another, the plan's is a second equilibrium of those poses it cannot reach. With
+        ``snap_start``, a fold on the first move is allowed where the cable, landed past it
+        (ClampedRod.snap), comes to the planned equilibria from there.
         """
+        start = state.equilibria[0].nodes
         try:
-            followed = rod.follow(state.equilibria[0].nodes, state.poses)
+            followed = rod.follow(start, state.poses)
+            snap = None
         except EquilibriumError as error:
-            followed = state.nodes.copy()
-            if error.index > 1:
-                followed[:error.index] = rod.follow(state.equilibria[0].nodes,
-                                                    state.poses[:error.index])
-            return Follow(f'the plan passes a fold of the rod: {error}', followed, error.index)
+            if not (snap_start and error.index == 1):
+                followed = state.nodes.copy()
+                if error.index > 1:
+                    followed[:error.index] = rod.follow(start, state.poses[:error.index])
+                return Follow(f'the plan passes a fold of the rod: {error}', followed,
+                              error.index)
+            try:
+                landed = rod.snap(start, state.poses[0], state.poses[1])
+                followed = np.concatenate([start[None], rod.follow(landed.nodes,
+                                                                   state.poses[1:])])
+            except EquilibriumError as after:
+                return Follow(f'the plan passes a fold of the rod: {error}; snapped there, '
+                              f'the cable {after}', state.nodes.copy(), 1)
+            snap = landed.fraction
         apart = np.abs(followed - state.nodes).max(axis=(1, 2))
         away = np.flatnonzero(apart > BRANCH_MATCH)
         if away.size:
@@ -317,10 +336,10 @@ class PhysicalPlanner:
                           f'moved there, the cable rests {1e3 * apart[t]:.1f} mm from the '
                           f'planned shape of step {t} (it could get there only by snapping)',
                           followed, len(followed))
-        return Follow(None, followed, len(followed))
+        return Follow(None, followed, len(followed), snap)
 
-    def _reason(self, rod, margins, final_error, tension):
-        """Return the plan's reason and its warning ('' when its margins are all healthy)."""
+    def _reason(self, rod, margins, final_error, tension, snap=None):
+        """Return the plan's reason and its warning ('' when its margins are healthy, no snap)."""
         least = int(np.argmin(margins))
         relative = margins[least] / self.scale(rod)
         reason = (f'every step a stable equilibrium of the rod (least margin '
@@ -332,6 +351,12 @@ class PhysicalPlanner:
             warning = (f'step {least} holds its shape with a stability margin of '
                        f'{relative:.1f} EI/L^3, below min_stability {self.min_stability:.1f}: '
                        'a small disturbance may make the cable snap there')
+        if snap is not None:
+            # Not a fault: a cable resting on another branch may have no other way onto the
+            # plan. But it moves fast there, and the robot's operator should know.
+            snapping = (f'the first move snaps the cable (at {100 * snap:.0f}% of it) out of '
+                        'the shape it rests in, onto the plan')
+            warning = f'{warning}; {snapping}' if warning else snapping
         return reason, warning
 
     def _seed(self, warm_start, num_steps, shape):

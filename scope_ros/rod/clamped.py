@@ -69,6 +69,24 @@ class EquilibriumError(RuntimeError):
         self.index = index
 
 
+class Snap(typing.NamedTuple):
+    """Where a cable lands that snapped on a move (:meth:`ClampedRod.snap`)."""
+
+    nodes: np.ndarray
+    """Its equilibrium at the move's end (M, d)."""
+    fraction: float
+    """How far along the move its branch ended (1.0: it did not, nothing snapped)."""
+
+
+SNAP_BISECTIONS = 12
+"""Halvings of a move that locate its fold (to 1/4096 of the move)."""
+
+SNAP_NEWTON = 1000
+"""Newton steps a snapping cable may take to come to rest: from just past a fold, where the
+Hessian is all but singular, the line search crosses the energy landscape in many short
+steps (an arch snapping through to the other side takes some 600)."""
+
+
 class Stability(typing.NamedTuple):
     """An equilibrium's stability: its margin (N/m) and the softest mode (the free nodes')."""
 
@@ -330,6 +348,51 @@ class ClampedRod:
             raise EquilibriumError(f'on its way from step {t - 1} to step {t} '
                                    + _FOLLOW_FAILURES[int(codes[t])], t)
         return out
+
+    def between(self, poses_from, poses_to, fraction):
+        """Return the poses ``fraction`` of the way from one to the other (as :meth:`follow`)."""
+        move = (np.asarray(poses_to, dtype=float) - poses_from).reshape(2, 3)
+        move[:, 2] = np.arctan2(np.sin(move[:, 2]), np.cos(move[:, 2]))
+        return poses_from + fraction * move.ravel()
+
+    def snap(self, nodes, poses_from, poses_to):
+        """
+        Return where the cable lands, moved from ``poses_from`` to ``poses_to``, if it snaps.
+
+        The cable starts near ``nodes`` (an equilibrium at ``poses_from``). Where its branch
+        ends on the way, the fold is found by bisection on the move (followed to a fraction of
+        it, the cable gets there or not); just past it, the cable comes to rest where its
+        energy descends from its last shape (Newton's line search from there: the
+        quasi-static end of a damped snap), and is followed from there to the end of the move.
+
+        Returns
+        -------
+        Snap
+
+        Raises
+        ------
+        EquilibriumError
+            Where it finds no rest past the fold, or meets a second fold after landing.
+
+        """
+        nodes = np.asarray(nodes, dtype=float)
+        poses_from = np.asarray(poses_from, dtype=float)
+        try:
+            return Snap(self.follow(nodes, np.array([poses_from, poses_to]))[-1], 1.0)
+        except EquilibriumError:
+            pass
+        reached, beyond, last = 0.0, 1.0, nodes
+        for _ in range(SNAP_BISECTIONS):
+            middle = 0.5 * (reached + beyond)
+            leg = [self.between(poses_from, poses_to, f) for f in (reached, middle)]
+            try:
+                last = self.follow(last, np.array(leg))[-1]
+                reached = middle
+            except EquilibriumError:
+                beyond = middle
+        past = self.between(poses_from, poses_to, beyond)
+        landed = self.equilibrium(last, past, SNAP_NEWTON).nodes
+        return Snap(self.follow(landed, np.array([past, poses_to]))[-1], reached)
 
     def substeps(self, poses, increment):
         """Return, per pose, the increments the move to it takes (none to the first)."""

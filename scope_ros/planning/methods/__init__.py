@@ -108,9 +108,8 @@ class Methods:
         Handing a job to the solver thread and its plan back costs a millisecond or two of
         thread switches: more than a small SCOPE plan takes.
         """
-        return self.backend(job.settings.method).quick(job.request, job.settings)
+        return self.backend(job.settings.method).quick(job)
 
     def solve(self, job):
         """Return the job's :class:`scope_ros.core.PlanResult`."""
-        return self.backend(job.settings.method).plan(job.request, job.settings,
-                                                      job.warm_start)
+        return self.backend(job.settings.method).plan(job)

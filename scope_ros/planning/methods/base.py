@@ -3,7 +3,7 @@
 
 class Backend:
     """
-    A method's backend: ``plan(request, settings, warm_start) -> PlanResult``.
+    A method's backend: ``plan(job) -> PlanResult``, one call shape for every method.
 
     Parameters
     ----------
@@ -15,10 +15,15 @@ class Backend:
     def __init__(self, planner):
         self.planner = planner
 
-    def quick(self, request, settings):
+    def quick(self, job):
         """Tell whether a plan is quick enough for the caller's thread: not by default."""
         return False
 
-    def plan(self, request, settings, warm_start=None):
-        """Return the plan of a request (a :class:`scope_ros.core.PlanResult`)."""
+    def plan(self, job):
+        """
+        Return the plan of a :class:`~scope_ros.planning.worker.Job`.
+
+        Its request, settings, warm start (a replan's) and whether it is a recovery are all
+        there; each method takes what it uses. Returns a :class:`scope_ros.core.PlanResult`.
+        """
         raise NotImplementedError

@@ -11,7 +11,7 @@ class Backend(base.Backend):
     SCOPE's guide and weights and a warm start mean nothing to it; the time limit bounds it.
     """
 
-    def plan(self, request, settings, warm_start=None):
-        """Return the baseline's plan of a request."""
-        return baseline.plan(request.start, request.target, settings.num_steps,
-                             time_limit=settings.time_limit)
+    def plan(self, job):
+        """Return the baseline's plan of a job."""
+        return baseline.plan(job.request.start, job.request.target, job.settings.num_steps,
+                             time_limit=job.settings.time_limit)

@@ -21,8 +21,13 @@ class Backend(base.Backend):
                 rod.max_tension, rod.min_stability)
         return planner
 
-    def plan(self, request, settings, warm_start=None):
-        """Return the physical plan of a request; a replan starts from ``warm_start``."""
-        return self.physical(settings.rod).plan(request.start, request.target,
-                                                settings.num_steps,
-                                                **options(request, settings, warm_start))
+    def plan(self, job):
+        """
+        Return the physical plan of a job; a replan starts from its ``warm_start``.
+
+        A recovery (a cable planned again from where it came to rest off its plan, perhaps on
+        another branch of the rod's equilibria) may snap at its first move, onto the plan.
+        """
+        return self.physical(job.settings.rod).plan(
+            job.request.start, job.request.target, job.settings.num_steps,
+            snap_start=job.is_recovery, **options(job))

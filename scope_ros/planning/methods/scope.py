@@ -7,22 +7,22 @@ QUICK_SIZE = 900
 conic path stays near 20 ms."""
 
 
-def options(request, settings, warm_start):
+def options(job):
     """Return :meth:`scope_ros.core.Planner.plan`'s keyword arguments for a job."""
-    scope = settings.scope
+    scope = job.settings.scope
     return {'guide': scope.guide, 'w_smooth': scope.w_smooth, 'w_guide': scope.w_guide,
-            'cable_length': request.cable_length, 'time_limit': settings.time_limit,
-            'warm_start': warm_start}
+            'cable_length': job.request.cable_length, 'time_limit': job.settings.time_limit,
+            'warm_start': job.warm_start}
 
 
 class Backend(base.Backend):
     """Plans with SCOPE's convex problem."""
 
-    def quick(self, request, settings):
+    def quick(self, job):
         """Tell whether the plan is small enough to be solved on the caller's thread."""
-        return settings.num_steps * len(request.start) <= QUICK_SIZE
+        return job.settings.num_steps * len(job.request.start) <= QUICK_SIZE
 
-    def plan(self, request, settings, warm_start=None):
-        """Return SCOPE's plan of a request."""
-        return self.planner.plan(request.start, request.target, settings.num_steps,
-                                 **options(request, settings, warm_start))
+    def plan(self, job):
+        """Return SCOPE's plan of a job."""
+        return self.planner.plan(job.request.start, job.request.target, job.settings.num_steps,
+                                 **options(job))

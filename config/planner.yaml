@@ -12,6 +12,8 @@ scope_planner:
     rod_subdivisions: 3     # scope_physical: links per cable segment of the planner's rod
     stretch_stiffness: 20000.0  # N: scope_physical's rod in stretch (EA)
     bend_stiffness: 0.0447  # N m^2: scope_physical's rod in bending (EI)
+    linear_density: 0.05    # kg/m: scope_physical in space: the cable hangs under its weight
+    gravity: [0.0, 0.0, -9.81]  # m/s^2: scope_physical in space: the gravity vector
     max_tension: 5.0        # N: largest force a scope_physical plan may put in the cable
     min_stability: 4.0      # EI/L^3: least stability margin of a scope_physical plan's shapes
     reach_tolerance: 0.005  # m: predicted final error beyond which the status warns

@@ -347,10 +347,9 @@ def test_a_replan_streams_in_place_of_its_plan():
 
 @pytest.mark.parametrize('event, reason', [
     ('no shape', Reason.NO_CURRENT_SHAPE), ('no clock', Reason.NO_CLOCK),
-    ('unreadable', Reason.UNREADABLE), ('stale', Reason.STALE_SHAPE),
-    ('planar', Reason.METHOD_DIMENSION)])
+    ('unreadable', Reason.UNREADABLE), ('stale', Reason.STALE_SHAPE)])
 def test_a_refused_target_says_why_as_a_reason_and_changes_nothing(event, reason):
-    driver = Driver(max_shape_age=1.0, dimension=3 if event == 'planar' else 2)
+    driver = Driver(max_shape_age=1.0)
     if event != 'no shape':
         driver.see(START)
     if event == 'stale':

@@ -269,7 +269,7 @@ def test_a_move_that_departs_from_its_linear_response_is_refused_as_a_branch_jum
     start, target = tasks.task('QSW->HSW', 10)
     rod = ClampedRod(10, shapes.length(start), 3, stretch_stiffness=PLANNED)
     reference = np.array([start + k * 0.002 for k in range(4)])
-    poses = initial_poses(reference)
+    poses = initial_poses(rod, reference)
     equilibria = rod.equilibria(np.array([rod.refine(x) for x in reference]), poses)
     search = PoseSearch(rod, reference, reference[-1], 5.0, 0.0)
     state = search.with_sensitivities(search.state(poses, equilibria))
@@ -300,3 +300,17 @@ def test_fine_targets_get_physical_and_scope_plans(num_points, guide, task):
     scope = plan(start, target, 50, guide=guide)
     assert scope.success, scope.reason
     np.testing.assert_array_equal(scope.trajectory[-1], target)
+
+
+@pytest.mark.parametrize('seed', (2, 4))
+def test_fine_random_arches_are_planned(seed):
+    # At N = 60, T = 50 these random smooth arches (angle guide) were refused: "no equilibrium
+    # after 60 Newton steps". Seed 2: Newton from the reference's shapes, where compressed links
+    # make the Hessian indefinite and a Levenberg shift that large stalled the soft modes; it
+    # now leaves their negative transverse part out first. Seed 4: the other guide's poses,
+    # tried after a fold, led Newton astray, and that ended the plan; the followed prefix is
+    # searched instead. The plan is still checked as every plan is: followed without a fold.
+    start, target = tasks.random_task(seed, 60)
+    result = PhysicalPlanner().plan(start, target, 50, 'angle')
+    assert result.success, result.reason
+    assert result.trajectory.shape == (50, 60, 2)

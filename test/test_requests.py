@@ -72,18 +72,17 @@ def test_a_trackers_cloud_listed_from_the_other_end_is_turned_round():
     np.testing.assert_array_equal(s.observations.shape().points, points[::-1])
 
 
-def test_a_request_is_refused_without_a_current_shape_and_for_a_planar_method_in_space():
+def test_a_request_is_refused_without_a_current_shape_and_a_physical_one_in_space_is_taken():
     s = session()
     start, target = tasks.task('QSW->HSW')
     with pytest.raises(Refused) as refused:
         s.job(1, FramedShape('world', xyz(target)), values())
     assert refused.value.reason is Reason.NO_CURRENT_SHAPE
     s.observe(xyz(start), 0)
-    with pytest.raises(Refused) as refused:
-        s.job(1, FramedShape('world', xyz(target)),
-              values(dimension=3, method='scope_physical'))
-    assert refused.value.reason is Reason.METHOD_DIMENSION
-    assert 'method scope_physical is planar: set dimension to 2' in str(refused.value)
+    # scope_physical plans in space too (a hanging cable): its job keeps the z coordinates.
+    job = s.job(1, FramedShape('world', xyz(target)), values(dimension=3, method='scope_physical'))
+    assert job.request.target.shape == (len(target), 3)
+    assert job.settings.rod.linear_density > 0.0 and not job.settings.servoed
     # A shape that cannot be planned from says what is wrong with it, as a kind.
     with pytest.raises(Refused) as refused:
         s.job(1, FramedShape('world', xyz(1.5 * target)), values())

@@ -66,15 +66,20 @@ def profiles(start, target, rest_length):
         s = j / count
         unit = rest_length * np.column_stack([np.cos(angle_s + s * turn),
                                               np.sin(angle_s + s * turn)])
-        shape = np.empty_like(start)
-        shape[k] = start[k] + s * (target[k] - start[k])
-        for i in range(k + 1, len(start)):
-            shape[i] = shape[i - 1] + unit[i - 1]
-        for i in range(k - 1, -1, -1):
-            shape[i] = shape[i + 1] - unit[i]
-        out.append(shape)
+        out.append(chain(k, start[k] + s * (target[k] - start[k]), unit))
     out.append(target)
     return np.array(out)
+
+
+def chain(k, position, links):
+    """Return the shape (N, d) whose node k is at ``position`` and segment i is ``links[i]``."""
+    shape = np.empty((len(links) + 1, len(position)))
+    shape[k] = position
+    for i in range(k + 1, len(shape)):
+        shape[i] = shape[i - 1] + links[i - 1]
+    for i in range(k - 1, -1, -1):
+        shape[i] = shape[i + 1] - links[i]
+    return shape
 
 
 def control_weights(num_points):
@@ -215,20 +220,37 @@ def solve(start, target, rest_length=None, model=None, max_iterations=MAX_ITERAT
     controlled = np.array([0, 1, N - 2, N - 1])
     free = np.arange(2, N - 2)
 
+    def iteration(state, profile):
+        state = control_step(state, profile, model.energy, weights[controlled][:, None],
+                             controlled, step_bound)
+        return relax(state, model, free)
+
+    return drive(start, target, profiles(start, target, rest_length), iteration, tolerance,
+                 max_iterations, time_limit, cable_length)
+
+
+def drive(start, target, profile_shapes, iteration, tolerance, max_iterations, time_limit,
+          cable_length):
+    """
+    Drive the rod from ``start`` through ``profile_shapes``; return its EnergyResult.
+
+    Per profile, ``iteration(state, profile) -> state`` (a control step, then a relaxation)
+    until the mean node distance to it is below ``tolerance`` or ``max_iterations`` are done;
+    the time limit is checked between iterations. The plane and space share it.
+    """
     began = time.perf_counter()
     deadline = None if time_limit is None else began + float(time_limit)
     state = start.copy()
     states, visited = [start.copy()], [start.copy()]
     iterations = 0
     met = timed_out = False
-    for profile in profiles(start, target, rest_length):
+    for profile in profile_shapes:
         met = shapes.shape_error(state, profile).mean < tolerance
         for _ in range(max_iterations):
             timed_out = deadline is not None and time.perf_counter() > deadline
             if met or timed_out:
                 break
-            state = _control_step(state, profile, model, weights, controlled, step_bound)
-            state = relax(state, model, free)
+            state = iteration(state, profile)
             visited.append(state.copy())
             iterations += 1
             met = shapes.shape_error(state, profile).mean < tolerance
@@ -241,21 +263,25 @@ def solve(start, target, rest_length=None, model=None, max_iterations=MAX_ITERAT
                         timed_out=timed_out)
 
 
-def _control_step(state, profile, model, weights, controlled, step_bound):
-    """Move the four controlled nodes: min Lp' Qa Lp + energy, each coordinate boxed."""
-    w = weights[controlled][:, None]
+def control_step(state, profile, energy, weights, controlled, step_bound):
+    """
+    Move the controlled nodes: min Lp' Qa Lp + energy, each coordinate boxed.
+
+    ``energy(shape) -> (value, gradient)``; ``weights`` (4, 1) the controlled nodes' Qa.
+    """
+    d = state.shape[1]
     x0 = state[controlled].ravel()
 
     def objective(x):
         shape = state.copy()
-        shape[controlled] = x.reshape(-1, 2)
-        energy, grad = model.energy(shape)
+        shape[controlled] = x.reshape(-1, d)
+        value, grad = energy(shape)
         offset = shape[controlled] - profile[controlled]
-        value = float(np.sum(w * offset ** 2)) + energy
-        return value, (2.0 * w * offset + grad[controlled]).ravel()
+        return (float(np.sum(weights * offset ** 2)) + value,
+                (2.0 * weights * offset + grad[controlled]).ravel())
 
     bounds = np.column_stack([x0 - step_bound, x0 + step_bound])
     result = minimize(objective, x0, jac=True, method='L-BFGS-B', bounds=bounds)
     shape = state.copy()
-    shape[controlled] = result.x.reshape(-1, 2)
+    shape[controlled] = result.x.reshape(-1, d)
     return shape

@@ -19,6 +19,10 @@ REVERSAL_POSITION = 5e-4
 REVERSAL_YAW = np.deg2rad(0.5)
 """A yaw reversal counts when the yaw turns back by more than this (rad)."""
 
+STILL_STEP = 1e-4
+"""A gripper none of whose steps is this long (m) holds still: its steps' ratio is 1, not the
+ratio of its rounding errors."""
+
 YAW_LENGTH = 0.25
 """A turn weighs as a move of this many cable lengths per radian, in a step's size (a quarter:
 the end of a gripper's end segment and the cable's middle move about that far)."""
@@ -27,20 +31,24 @@ the end of a gripper's end segment and the cable's middle move about that far)."
 @dataclasses.dataclass(frozen=True)
 class GripperMotion:
     """
-    One gripper's motion over a plan (planar: x, y and yaw).
+    One gripper's motion over a plan.
+
+    Its position, and its yaw (in the plane) or the direction of the end it clamps (in space).
 
     Attributes
     ----------
     path_length : float
         Distance travelled (m), step by step.
     turn : float
-        Yaw turned (rad), step by step, in absolute value.
+        Yaw turned (rad), step by step, in absolute value; in space, the angles between the
+        clamped directions of consecutive steps.
     largest_step, median_step : float
         The largest and the median step (m, a turn counted as YAW_LENGTH cable lengths per
         radian).
     position_reversals, yaw_reversals : int
-        How often the position's direction of travel, or the yaw's sense of turning, turns back
-        by more than REVERSAL_POSITION or REVERSAL_YAW.
+        How often the position's direction of travel, or the yaw's sense of turning (in space:
+        the clamped direction's way on the unit sphere), turns back by more than
+        REVERSAL_POSITION or REVERSAL_YAW.
 
     """
 
@@ -54,6 +62,8 @@ class GripperMotion:
     @property
     def step_ratio(self):
         """Return the largest step over the median one (1 for a motion at constant speed)."""
+        if self.largest_step < STILL_STEP:
+            return 1.0
         return self.largest_step / self.median_step if self.median_step > 0.0 else np.inf
 
 
@@ -95,30 +105,40 @@ def _path_reversals(points, threshold):
 
 def gripper_motions(trajectory, cable_length=None):
     """
-    Return the two grippers' :class:`GripperMotion` of a planar plan (T, N, 2).
+    Return the two grippers' :class:`GripperMotion` of a plan (T, N, 2) or (T, N, 3).
 
     The left gripper holds node 0 along p[1] - p[0], the right one node N-1 along
     p[N-1] - p[N-2]. A turn weighs against a move in a step's size as YAW_LENGTH times
-    ``cable_length`` (m; the first shape's length by default) per radian.
+    ``cable_length`` (m; the first shape's length by default) per radian. In the plane a turn
+    is the yaw's change, and turning back is the yaw's reversal; in space it is the angle
+    between the clamped directions, and turning back is the direction's path on the unit
+    sphere turning back (a direction's small move is as long as its angle).
     """
     trajectory = np.asarray(trajectory, dtype=float)
-    poses = GripperPoses.of(trajectory)
-    positions, yaws = poses.positions, poses.yaws
+    positions = GripperPoses.of(trajectory).positions
+    planar = trajectory.shape[-1] == 2
+    directions = end_directions(trajectory)
     if cable_length is None:
         cable_length = float(shapes.length(trajectory[0]))
     yaw_length = YAW_LENGTH * cable_length
     out = []
     for j in range(2):
         path = positions[:, j]
-        yaw = np.unwrap(yaws[:, j])
         moves = np.linalg.norm(np.diff(path, axis=0), axis=1)
-        turns = np.abs(np.diff(yaw))
+        if planar:
+            yaw = np.unwrap(np.arctan2(directions[:, j, 1], directions[:, j, 0]))
+            turns = np.abs(np.diff(yaw))
+            turned_back = _reversals(yaw, REVERSAL_YAW)
+        else:
+            d = directions[:, j]
+            turns = np.arccos(np.clip(np.sum(d[1:] * d[:-1], axis=-1), -1.0, 1.0))
+            turned_back = _path_reversals(d, REVERSAL_YAW)
         steps = np.hypot(moves, yaw_length * turns)
         out.append(GripperMotion(
             path_length=float(moves.sum()), turn=float(turns.sum()),
             largest_step=float(steps.max()), median_step=float(np.median(steps)),
             position_reversals=_path_reversals(path, REVERSAL_POSITION),
-            yaw_reversals=_reversals(yaw, REVERSAL_YAW)))
+            yaw_reversals=turned_back))
     return tuple(out)
 
 

@@ -26,8 +26,10 @@ import numpy as np
 from scope_ros.core import shapes
 from scope_ros.core.planner import Planner
 from scope_ros.core.result import failure, PlanResult, Status
-from scope_ros.physical.poses import directions, initial_poses, PoseSearch
+from scope_ros.physical.poses import (directions, END_WEIGHT, END_WEIGHT_IN_AIR,
+                                      initial_poses, PoseSearch, rigid_poses)
 from scope_ros.rod.clamped import ClampedRod, EquilibriumError
+from scope_ros.rod.hanging import GRAVITY, HangingRod, LINEAR_DENSITY
 
 REFERENCE_TOLERANCE = 1e-4
 """Segment-length tolerance (m) of the refined SCOPE plan the rod follows: the rod's own
@@ -113,12 +115,20 @@ class PhysicalPlanner:
     max_tension : float
         Largest axial force (N) of any link in a plan.
     min_stability : float
-        Least stability margin, in units of EI / L^3, below which a plan is reported.
+        Least stability margin, in the rod's unit (EI / L^3; a hanging cable's may be its
+        weight's, :attr:`scope_ros.rod.hanging.HangingRod.stability_unit`), below which a plan
+        is reported.
+    linear_density : float
+        In space: the cable's mass per length (kg/m); the rod hangs under gravity.
+    gravity : array_like, shape (3,)
+        In space: the gravity vector (m/s^2), down z by default. In the plane the table
+        carries the cable: no gravity.
 
     """
 
     def __init__(self, planner=None, subdivisions=3, stretch_stiffness=None,
-                 bend_stiffness=None, max_tension=MAX_TENSION, min_stability=MIN_STABILITY):
+                 bend_stiffness=None, max_tension=MAX_TENSION, min_stability=MIN_STABILITY,
+                 linear_density=LINEAR_DENSITY, gravity=GRAVITY):
         self.planner = planner or Planner()
         self.subdivisions = int(subdivisions)
         self.stiffness = {'stretch_stiffness': STRETCH_STIFFNESS if stretch_stiffness is None
@@ -127,16 +137,23 @@ class PhysicalPlanner:
             self.stiffness['bend_stiffness'] = float(bend_stiffness)
         self.max_tension = float(max_tension)
         self.min_stability = float(min_stability)
+        self.weight = {'linear_density': float(linear_density),
+                       'gravity': np.array(gravity, dtype=float).reshape(3)}
         self.last = None
 
-    def rod(self, num_points, cable_length):
-        """Return the planner's rod for a cable of N nodes and length L."""
+    def rod(self, num_points, cable_length, dimension=2):
+        """Return the planner's rod for a cable of N nodes and length L: planar, or hanging."""
+        if dimension == 3:
+            return HangingRod(num_points, cable_length, self.subdivisions, **self.stiffness,
+                              **self.weight)
         return ClampedRod(num_points, cable_length, self.subdivisions, **self.stiffness)
 
     def plan(self, start, target, num_steps, guide='angle', w_smooth=1.0, w_guide=0.1,
              cable_length=None, warm_start=None, time_limit=None, snap_start=False):
         """
-        Plan T stable equilibria of the rod from ``start`` (N, 2) towards ``target`` (N, 2).
+        Plan T stable equilibria of the rod from ``start`` towards ``target`` (both (N, d)).
+
+        In the plane (d = 2) the planar rod, in space (d = 3) the rod hanging under gravity.
 
         Takes :func:`scope_ros.core.plan`'s arguments (the guide and weights of the reference
         SCOPE plan). ``warm_start``, the last plan this planner made, when the plan replans its
@@ -157,13 +174,13 @@ class PhysicalPlanner:
         began = time.perf_counter()
         start = np.asarray(start, dtype=float)
         target = np.asarray(target, dtype=float)
-        if start.ndim != 2 or start.shape[1] != 2 or target.shape != start.shape:
-            raise ValueError(f'scope_physical is planar: start {start.shape} and target '
-                             f'{target.shape} must both be (N, 2)')
+        if start.ndim != 2 or start.shape[1] not in (2, 3) or target.shape != start.shape:
+            raise ValueError(f'scope_physical plans shapes (N, 2) or (N, 3): start '
+                             f'{start.shape} and target {target.shape}')
         if cable_length is None:
             cable_length = float(shapes.length(start))
         deadline = None if not time_limit else began + float(time_limit)
-        rod = self.rod(len(start), cable_length)
+        rod = self.rod(len(start), cable_length, start.shape[1])
 
         def failed(status, reason, compiled=False):
             return dataclasses.replace(
@@ -188,7 +205,14 @@ class PhysicalPlanner:
                 return failed(reference.status,
                               f'the reference SCOPE plan failed: {reference.reason}')
             wanted, compiled = reference.trajectory, reference.compiled
-            guess_poses, guess_nodes = initial_poses(wanted), None
+            if rod.dimension == 3:
+                # SCOPE's shapes know no weight: the poses that hold them as they are turn the
+                # ends of a hanging cable this way and that (a swing's reference tilts them
+                # 4 degrees at its first step, and the cable, moved so, snaps over).
+                guess_poses = rigid_poses(rod, start, target, num_steps)
+            else:
+                guess_poses = initial_poses(rod, wanted)
+            guess_nodes = None
         else:
             wanted, guess_poses, guess_nodes, kept_directions = seed
         try:
@@ -205,7 +229,7 @@ class PhysicalPlanner:
                 if other.trajectory is None:
                     raise
                 state, search = self._search(rod, first, wanted, target,
-                                             initial_poses(other.trajectory), None,
+                                             initial_poses(rod, other.trajectory), None,
                                              kept_directions, deadline)
             if state is None:
                 return timed_out(compiled)
@@ -215,13 +239,21 @@ class PhysicalPlanner:
                 # guide's poses turn the wrists differently at the start: search from them,
                 # for the same shapes.
                 other = refined(OTHER_GUIDE[guide])
+                retry = None
                 if other.trajectory is not None:
-                    retry, iterations = self._search(rod, first, wanted, target,
-                                                     initial_poses(other.trajectory), None,
-                                                     kept_directions, deadline)
+                    try:
+                        retry, iterations = self._search(
+                            rod, first, wanted, target, initial_poses(rod, other.trajectory),
+                            None, kept_directions, deadline)
+                    except EquilibriumError:
+                        # Those poses lead the rod's Newton astray (a 60-node arch's did):
+                        # the followed prefix below is the way left.
+                        iterations = 0
+                    else:
+                        if retry is None:
+                            return timed_out(compiled)
                     search += iterations
-                    if retry is None:
-                        return timed_out(compiled)
+                if retry is not None:
                     retried = self.check(rod, retry, snap_start)
                     if retried.fold is None:
                         state, (fold, followed, reached, snap) = retry, retried
@@ -255,12 +287,14 @@ class PhysicalPlanner:
             compiled=compiled, iterations=search, final_error=final_error,
             min_stability=float(margins.min()), max_tension=tension)
         self.last = Plan(result, state.poses, state.nodes, wanted,
-                         directions(state.poses) if kept_directions is None else kept_directions)
+                         directions(rod, state.poses) if kept_directions is None
+                         else kept_directions)
         return result
 
-    def scale(self, rod):
-        """Return EI / L^3 (N/m): the unit of the stability margin's threshold."""
-        return rod.bend_stiffness / rod.cable_length ** 3
+    @staticmethod
+    def scale(rod):
+        """Return the unit (N/m) of the stability margin's threshold: the rod's own."""
+        return rod.stability_unit
 
     def _search(self, rod, first, wanted, target, guess_poses, guess_nodes, kept_directions,
                 deadline, admissible=None):
@@ -285,9 +319,13 @@ class PhysicalPlanner:
                 if error.index > 1:
                     guess_nodes[:error.index] = rod.follow(first.nodes,
                                                            guess_poses[:error.index])
-        equilibria = [first] + rod.equilibria(guess_nodes[1:], guess_poses[1:])
+        # Newton from guesses far off (a reference shape): its convex model where the shifted
+        # steps stall (a 60-node arch's took 60 steps and stopped).
+        equilibria = [first] + rod.equilibria(guess_nodes[1:], guess_poses[1:], fallback=True)
         search = PoseSearch(rod, wanted, target, self.max_tension,
-                            self.min_stability * self.scale(rod), kept_directions)
+                            self.min_stability * self.scale(rod), kept_directions,
+                            END_WEIGHT_IN_AIR if rod.dimension == 3 else END_WEIGHT,
+                            hold=rod.dimension == 3)
         state = search.state(guess_poses, equilibria)
         state, iterations = search.search(
             state, lambda: deadline is not None and time.perf_counter() > deadline,
@@ -342,14 +380,15 @@ class PhysicalPlanner:
         """Return the plan's reason and its warning ('' when its margins are healthy, no snap)."""
         least = int(np.argmin(margins))
         relative = margins[least] / self.scale(rod)
+        unit = rod.stability_unit_name
         reason = (f'every step a stable equilibrium of the rod (least margin '
-                  f'{margins[least]:.2f} N/m at step {least}, {relative:.1f} EI/L^3; largest '
+                  f'{margins[least]:.2f} N/m at step {least}, {relative:.1f} {unit}; largest '
                   f'force {tension:.1f} N); the last {1e3 * final_error:.2f} mm (mean) from the '
                   'target')
         warning = ''
         if relative < self.min_stability:
             warning = (f'step {least} holds its shape with a stability margin of '
-                       f'{relative:.1f} EI/L^3, below min_stability {self.min_stability:.1f}: '
+                       f'{relative:.1f} {unit}, below min_stability {self.min_stability:.1f}: '
                        'a small disturbance may make the cable snap there')
         if snap is not None:
             # Not a fault: a cable resting on another branch may have no other way onto the

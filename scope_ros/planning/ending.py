@@ -105,6 +105,6 @@ def ending_of(stream, plan, latest, now_ns, departed):
     rod = rod_of(job) if settings.servoed else None
     predicted = float(plan.final_error) if plan is not None else np.nan
     deviation = rest_deviation(settings, job.recovery) if rod is not None else np.inf
-    end = EndOfPlan(job.request.target[:, :2], stream.sent, now_ns * 1e-9, rod,
+    end = EndOfPlan(job.request.target, stream.sent, now_ns * 1e-9, rod,
                     settings.loop.servo_settings(), predicted, deviation, departed=departed)
     return Ending(job, end, predicted, None if latest is None else latest.received_ns, departed)

@@ -321,7 +321,7 @@ class ClosedLoop:
         self.phase = Phase.SETTLING
         return [Schedule(look=True)]
 
-    def _new_shape(self, record, nodes, kind):
+    def _new_shape(self, record, like, kind):
         """
         Return ((time s, points), []) of the latest current shape if ``record`` has not seen it.
 
@@ -332,14 +332,14 @@ class ClosedLoop:
             return None, []
         record.seen_ns = latest.received_ns
         try:
-            return (latest.received_ns * 1e-9, self.observations.planar_points(nodes)), []
+            return (latest.received_ns * 1e-9, self.observations.points(like)), []
         except Exception as error:  # noqa: B902 - a bad current shape must not kill the node
             return None, [Log.fault(kind, error)]
 
     def _watch_step(self, now_ns):
         """Stop a running plan the cable has left; once at rest it is planned again."""
         watch = self.watch
-        seen, said = self._new_shape(watch, len(watch.monitor.trajectory[0]), 'watching the plan')
+        seen, said = self._new_shape(watch, watch.monitor.trajectory[0], 'watching the plan')
         if seen is None:
             return said
         departure = watch.monitor.observe(*seen)
@@ -358,7 +358,7 @@ class ClosedLoop:
     def _ending_step(self, now_ns):
         """Feed the ending the latest current shape if it is new; act on its step."""
         ending = self.ending
-        seen, said = self._new_shape(ending, len(ending.end.target), 'servoing')
+        seen, said = self._new_shape(ending, ending.end.target, 'servoing')
         if seen is None:
             return said
         step = ending.end.observe(*seen)

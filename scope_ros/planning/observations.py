@@ -106,9 +106,10 @@ class Observations:
             self._last_points = shape.points
         return shape
 
-    def planar_points(self, nodes):
-        """Return the latest current shape's (x, y), resampled to ``nodes`` if need be."""
-        points = self.shape().points[:, :2]
+    def points(self, like):
+        """Return the latest current shape as ``like`` (N, d) is: N nodes, its d coordinates."""
+        nodes, dimension = np.shape(like)
+        points = self.shape().points[:, :dimension]
         return points if len(points) == nodes else shapes.resample(points, nodes)
 
     def age(self, now_ns):

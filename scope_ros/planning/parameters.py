@@ -7,6 +7,8 @@ turns each row into a ParameterDescriptor).
 """
 
 import dataclasses
+import math
+import typing
 
 from scope_ros.core import guides
 from scope_ros.planning.methods import Method
@@ -22,13 +24,26 @@ class Spec:
     low: object = None
     high: object = None
     choices: tuple = ()
+    rule: typing.Optional[typing.Callable] = None
 
     def check(self, value):
         """Return the reason ``value`` is refused, or None if it is acceptable."""
         if self.choices and value not in self.choices:
             return (f'{self.name} must be one of {", ".join(map(str, self.choices))}; '
                     f'got {value!r}')
+        if self.rule is not None:
+            return self.rule(self.name, value)
         return None
+
+
+def _vector_3(name, value):
+    """Return why ``value`` is not a vector of 3 finite numbers of size at most 100, or None."""
+    values = list(value)
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        return f'{name} must be 3 finite numbers (x, y, z); got {values}'
+    if math.hypot(*values) > 100.0:
+        return f'{name} must be at most 100 m/s^2 in size; got {math.hypot(*values):.1f}'
+    return None
 
 
 PARAMETERS = (
@@ -47,18 +62,25 @@ PARAMETERS = (
     Spec('method', 'scope', 'planning method: scope (the convex problem), scope_inextensible '
          '(SCOPE, then convex refinements to every segment at its length), scope_physical '
          '(gripper poses whose elastic-rod equilibria follow the refined plan: the shapes the '
-         'cable takes; planar) or energy (the energy-based baseline, for comparison; planar, '
-         'seconds per plan)', choices=tuple(m.value for m in Method)),
+         'cable takes; in the plane on a table, in space hanging under gravity) or energy (the '
+         'energy-based baseline, for comparison; seconds per plan)',
+         choices=tuple(m.value for m in Method)),
     Spec('rod_subdivisions', 3, "scope_physical: links per cable segment of the planner's "
          'elastic rod (the mock gripper has its own)', 1, 10),
     Spec('stretch_stiffness', 2e4, "scope_physical: the planner's rod in stretch, EA (N); a "
          "real cable's is 1e4-1e5 N", 1e2, 1e9),
     Spec('bend_stiffness', 0.0447, "scope_physical: the planner's rod in bending, EI (N m^2); "
          "0.0447 is the energy baseline's, thin cables 1e-3 to 5e-3", 1e-6, 10.0),
+    Spec('linear_density', 0.05, "scope_physical in space (dimension 3): the cable's mass per "
+         'length (kg/m); it hangs under gravity (in the plane the table carries it)',
+         1e-5, 100.0),
+    Spec('gravity', [0.0, 0.0, -9.81], 'scope_physical in space: the gravity vector (m/s^2, '
+         "in the cable's frame): 3 numbers, at most 100 m/s^2", rule=_vector_3),
     Spec('max_tension', 5.0, 'scope_physical: largest axial force (N) a plan may put in the '
          'cable (and on the grippers)', 0.01, 1000.0),
     Spec('min_stability', 4.0, 'scope_physical: least stability margin of every planned '
-         "shape, in units of EI / L^3 (the rod's smallest stiffness with the clamps held); a "
+         "shape, in units of EI / L^3 (the rod's smallest stiffness with the clamps held; in "
+         "space the lesser of it and a node's weight over L, a hanging cable's swing); a "
          'plan below it is published with a WARN naming the step', 0.0, 1000.0),
     Spec('reach_tolerance', 0.005, 'largest predicted distance (m, mean over nodes) between a '
          "plan's last shape and the target before the status says the target is not a resting "

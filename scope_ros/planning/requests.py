@@ -123,7 +123,8 @@ class Requests:
                           Reason.NO_CURRENT_SHAPE)
         method, dimension = settings.method, settings.request.dimension
         if not method.plans_in(dimension):
-            raise Refused(f'method {method.value} is planar: set dimension to 2, or use scope',
+            raise Refused(f'method {method.value} does not plan in {dimension}D: set dimension '
+                          'to one it plans in, or use scope',
                           Reason.METHOD_DIMENSION)
         try:
             shape = self.observations.shape(remember=True)

@@ -58,13 +58,31 @@ class ScopeSettings:
 
 @dataclasses.dataclass(frozen=True)
 class RodSettings:
-    """The planner's rod (``scope_physical``): its links, stiffnesses and a plan's limits."""
+    """
+    The planner's rod (``scope_physical``, and the energy baseline in space).
+
+    Attributes
+    ----------
+    subdivisions : int
+        Links per cable segment.
+    stretch_stiffness, bend_stiffness : float
+        EA (N) and EI (N m^2).
+    max_tension, min_stability : float
+        A plan's limits: N; the stability margin's unit (the rod's).
+    linear_density : float
+        kg/m: the cable's weight in space (in the plane the table carries it).
+    gravity : tuple of float
+        m/s^2 (3): the gravity vector in space.
+
+    """
 
     subdivisions: int
     stretch_stiffness: float
     bend_stiffness: float
     max_tension: float
     min_stability: float
+    linear_density: float
+    gravity: tuple
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,7 +171,8 @@ class Settings:
             scope=ScopeSettings(float(v['w_smooth']), float(v['w_guide']), str(v['guide'])),
             rod=RodSettings(int(v['rod_subdivisions']), float(v['stretch_stiffness']),
                             float(v['bend_stiffness']), float(v['max_tension']),
-                            float(v['min_stability'])),
+                            float(v['min_stability']), float(v['linear_density']),
+                            tuple(float(g) for g in v['gravity'])),
             loop=LoopSettings(bool(v['servo']), float(v['servo_tolerance']),
                               float(v['servo_time_limit']), float(v['recovery_deviation']),
                               _positive(v['plan_deviation']), _positive(v['replan_rate'])),
@@ -167,5 +186,11 @@ class Settings:
 
     @property
     def servoed(self):
-        """Tell whether a plan of this method ends in servoing (a physical method, servo on)."""
-        return self.loop.servo and self.method.capabilities.physical
+        """
+        Tell whether a plan ends in servoing (and is watched): a physical method, servo on.
+
+        In the plane only: the servo and the plan monitor use the planar rod's Jacobian and
+        shapes; in space a physical plan is judged where the cable comes to rest.
+        """
+        return (self.loop.servo and self.method.capabilities.physical
+                and self.request.dimension == 2)

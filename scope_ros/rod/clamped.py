@@ -28,7 +28,8 @@ import typing
 
 import numpy as np
 
-from scope_ros.rod import kernel
+from scope_ros.core.motion import YAW_LENGTH
+from scope_ros.rod import banded, kernel
 from scope_ros.rod.energy import BEND_STIFFNESS, STRETCH_STIFFNESS
 
 BAND = kernel.BAND
@@ -172,6 +173,10 @@ class ClampedRod:
     coordinates = 6
     """C: pose coordinates (left x, y, yaw, right x, y, yaw)."""
 
+    convex_newton = False
+    """Newton's model leaves out compressed links' negative stiffness first (else only as a
+    fallback, :meth:`equilibria`): the shifted steps stay in the basin they start in."""
+
     def __init__(self, num_points, cable_length, subdivisions=1,
                  stretch_stiffness=STRETCH_STIFFNESS, bend_stiffness=BEND_STIFFNESS):
         s = int(subdivisions)
@@ -218,6 +223,37 @@ class ClampedRod:
     def coarse(self, nodes):
         """Return the cable's N nodes (N, 2) of the rod's nodes (M, 2)."""
         return np.asarray(nodes)[::self.subdivisions]
+
+    @property
+    def stability_unit(self):
+        """
+        Return EI / L^3 (N/m): the stiffness of the cable's softest mode as a whole.
+
+        A stability margin (the free nodes' Hessian's smallest eigenvalue) is told in it.
+        """
+        return self.bend_stiffness / self.cable_length ** 3
+
+    @property
+    def stability_unit_name(self):
+        """Return the stability unit's name, as a status says it."""
+        return 'EI/L^3'
+
+    @property
+    def pose_scale(self):
+        """Return each pose coordinate's length (C,): metres, a turn as YAW_LENGTH L per rad."""
+        return np.array([1.0, 1.0, YAW_LENGTH * self.cable_length] * 2)
+
+    @staticmethod
+    def moves(poses):
+        """Return the poses' moves from step to step (T - 1, 6), yaws the short way round."""
+        moves = np.diff(np.asarray(poses, dtype=float), axis=0)
+        moves[:, [2, 5]] = np.arctan2(np.sin(moves[:, [2, 5]]), np.cos(moves[:, [2, 5]]))
+        return moves
+
+    @staticmethod
+    def normalized(poses):
+        """Return poses (..., C) in their own form (yaws are any angle: as they are)."""
+        return np.asarray(poses, dtype=float)
 
     @staticmethod
     def poses_of(shape):
@@ -286,7 +322,7 @@ class ClampedRod:
         return self.equilibria(np.asarray(nodes, dtype=float)[None],
                                np.asarray(poses, dtype=float)[None], max_iterations)[0]
 
-    def equilibria(self, nodes, poses, max_iterations=MAX_NEWTON):
+    def equilibria(self, nodes, poses, max_iterations=MAX_NEWTON, fallback=False):
         """
         Return the equilibria of B rods, each nearest its ``nodes``: a list of B.
 
@@ -298,6 +334,9 @@ class ClampedRod:
             Each one's clamps.
         max_iterations : int
             Newton steps at the most.
+        fallback : bool
+            Where one reaches none, try again from its ``nodes`` with Newton's convex model
+            (the kernel's ``convex``: from a guess far off, where the shift alone stalls).
 
         Raises
         ------
@@ -313,10 +352,23 @@ class ClampedRod:
         codes = np.empty(count, dtype=np.int64)
         iterations = np.empty(count, dtype=np.int64)
         forces, energies = np.empty(count), np.empty(count)
+        start = x.copy()
         self.kernel.equilibria(x, poses, self.subdivisions, self.rest, *self.physics,
                                self.tolerance, max_iterations, blocks, factors, codes,
-                               iterations, forces, energies)
+                               iterations, forces, energies, self.convex_newton)
         failed = np.flatnonzero(codes != kernel.CONVERGED)
+        if failed.size and fallback and not self.convex_newton:
+            # The failed ones again, as a batch of their own (fancy indexing copies: the
+            # results are written back).
+            out = [start[failed], blocks[failed], factors[failed], codes[failed],
+                   iterations[failed], forces[failed], energies[failed]]
+            self.kernel.equilibria(out[0], poses[failed], self.subdivisions, self.rest,
+                                   *self.physics, self.tolerance, max_iterations, *out[1:],
+                                   True)
+            for array, part in zip((x, blocks, factors, codes, iterations, forces, energies),
+                                   out):
+                array[failed] = part
+            failed = np.flatnonzero(codes != kernel.CONVERGED)
         if failed.size:
             b = int(failed[0])
             raise EquilibriumError(_FAILURES[int(codes[b])].format(
@@ -435,7 +487,7 @@ class ClampedRod:
         vectors = (np.ones(factors.shape[::2]) if guesses is None
                    else np.array(guesses, dtype=float))
         values = np.empty(len(equilibria))
-        self.kernel.smallest_eigenvalues(factors, vectors, iterations, values)
+        banded.smallest_eigenvalues(factors, vectors, iterations, values)
         return Stability(values, vectors)
 
     def stability(self, equilibrium, guess=None, iterations=STABILITY_ITERATIONS):
@@ -449,7 +501,7 @@ class ClampedRod:
         """
         size = equilibrium.factor.shape[1]
         v = np.ones(size) if guess is None or len(guess) != size else np.array(guess)
-        value = self.kernel.smallest_eigenvalue(equilibrium.factor, v, iterations)
+        value = banded.smallest_eigenvalue(equilibrium.factor, v, iterations)
         return Stability(float(value), v)
 
     def stable_beyond(self, equilibrium, margin):

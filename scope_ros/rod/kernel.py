@@ -20,6 +20,7 @@ storage.
 
 import numba
 import numpy as np
+from scope_ros.rod.banded import cholesky, free_band, shifted_cholesky, solve
 
 BAND = 5
 """Sub-diagonals of the free nodes' Hessian in coordinates."""
@@ -65,13 +66,15 @@ def energy(nodes, rest, k_s, k_b):
 
 
 @numba.njit(**_JIT)
-def terms(nodes, rest, k_s, k_b, gradient, blocks):
+def terms(nodes, rest, k_s, k_b, gradient, blocks, convex_stretch=False):
     """
     Return the energy; write the gradient (M, 2) and the node Hessian's blocks (M, 3, 2, 2).
 
     The Hessian over the segments is block tridiagonal (stretch on the diagonal, bending on it
     and between neighbouring segments); each segment is the difference of its two nodes, which
-    gives the node blocks.
+    gives the node blocks. With ``convex_stretch`` a compressed segment's transverse stiffness,
+    k_s (1 - l_r / |e|) < 0, is left out (Newton's model where the exact Hessian is not
+    positive definite, as in :mod:`scope_ros.rod.kernel3d`).
     """
     M = nodes.shape[0]
     S = M - 1
@@ -132,6 +135,10 @@ def terms(nodes, rest, k_s, k_b, gradient, blocks):
         hxx = 2.0 * ex[j] * ey[j] / fourth
         hxy = (ey[j] * ey[j] - ex[j] * ex[j]) / fourth
         stretch = k_s * (1.0 - ratio)
+        if convex_stretch and ratio > 1.0:
+            # k_s [(1 - r)(I - u u') + u u'] without its negative transverse part.
+            stretch = 0.0
+            ratio = 1.0
         dxx[j + 1] = stretch + k_s * ratio * ux * ux + k_b * count * px[j] * px[j] + turn * hxx
         dxy[j + 1] = k_s * ratio * ux * uy + k_b * count * px[j] * py[j] + turn * hxy
         dyy[j + 1] = stretch + k_s * ratio * uy * uy + k_b * count * py[j] * py[j] - turn * hxx
@@ -163,64 +170,6 @@ def terms(nodes, rest, k_s, k_b, gradient, blocks):
 
 
 @numba.njit(**_JIT)
-def free_band(blocks, f0, f1, band):
-    """Write the free nodes' (f0..f1-1) Hessian into lower band storage (BAND + 1, 2 F)."""
-    band[:] = 0.0
-    for q in range(f0, f1):
-        for k in range(3):
-            p = q + k                        # the column node q, the row node p >= q
-            if p >= f1:
-                break
-            for b in range(2):
-                c = 2 * (q - f0) + b
-                for a in range(2):
-                    r = 2 * (p - f0) + a
-                    if r >= c:
-                        # H[(p, a), (q, b)] = HN[q, p - q, b, a].
-                        band[r - c, c] = blocks[q, k, b, a]
-
-
-@numba.njit(**_JIT)
-def cholesky(band, shift, factor):
-    """Factorise the band + shift I (lower band Cholesky) into ``factor``; return success."""
-    n = band.shape[1]
-    for j in range(n):
-        top = min(BAND, j)
-        d = band[0, j] + shift
-        for k in range(1, top + 1):
-            d -= factor[k, j - k] * factor[k, j - k]
-        if not d > 0.0:
-            return False
-        d = np.sqrt(d)
-        factor[0, j] = d
-        for i in range(1, min(BAND, n - 1 - j) + 1):
-            v = band[i, j]
-            for k in range(1, min(BAND - i, j) + 1):
-                v -= factor[i + k, j - k] * factor[k, j - k]
-            factor[i, j] = v / d
-    return True
-
-
-@numba.njit(**_JIT)
-def solve(factor, rhs):
-    """Solve with a band Cholesky factor, in place over ``rhs`` (2 F,) or (2 F, m)."""
-    n = factor.shape[1]
-    flat = rhs.reshape(n, -1)
-    m = flat.shape[1]
-    for c in range(m):
-        for j in range(n):
-            v = flat[j, c]
-            for k in range(1, min(BAND, j) + 1):
-                v -= factor[k, j - k] * flat[j - k, c]
-            flat[j, c] = v / factor[0, j]
-        for j in range(n - 1, -1, -1):
-            v = flat[j, c]
-            for k in range(1, min(BAND, n - 1 - j) + 1):
-                v -= factor[k, j] * flat[j + k, c]
-            flat[j, c] = v / factor[0, j]
-
-
-@numba.njit(**_JIT)
 def clamp(nodes, poses, s, rest):
     """Set both clamped end segments (s + 1 nodes each) of ``nodes`` from ``poses`` (6,)."""
     M = nodes.shape[0]
@@ -235,7 +184,7 @@ def clamp(nodes, poses, s, rest):
 
 @numba.njit(**_JIT)
 def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, blocks, factor,
-                max_move=0.0):
+                max_move=0.0, convex=False):
     """
     Find the equilibrium nearest ``nodes`` (M, 2, overwritten) with the clamps at ``poses``.
 
@@ -245,7 +194,11 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
     Hessian and the free nodes' Cholesky factor there (for the sensitivity and the margin).
     ``max_move`` (m, if positive) caps how far a step moves a node: the descent then stays in
     the basin it starts in, as a relaxing cable does, where a long Newton step along a soft
-    mode could cross into a neighbouring one.
+    mode could cross into a neighbouring one. With ``convex``, where the Hessian is not
+    positive definite Newton's model first leaves out the compressed segments' negative
+    transverse stiffness, and shifts only if that is not enough (as the hanging rod's does):
+    it reaches equilibria the shift alone stalls before (from a guess far off), but it may
+    descend into another basin than the shifted steps would, so it is the fallback.
     """
     M = nodes.shape[0]
     f0, f1 = s + 1, M - s - 1
@@ -255,6 +208,7 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
     band = np.empty((BAND + 1, n))
     step = np.empty(n)
     trial = nodes.copy()
+    model = np.empty_like(blocks)
     e = terms(nodes, rest, k_s, k_b, gradient, blocks)
     force = 0.0
     for iteration in range(max_iterations + 1):
@@ -264,14 +218,20 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
         if not np.isfinite(e) or not np.isfinite(force):
             return NOT_FINITE, iteration, force, e
         free_band(blocks, f0, f1, band)
-        shift = 0.0
-        largest = 0.0
-        for c in range(n):
-            largest = max(largest, abs(band[0, c]))
-        while not cholesky(band, shift, factor):
-            shift = max(4.0 * shift, 1e-8 * largest, 1e-12)
-        if force <= tolerance and shift == 0.0:
-            return CONVERGED, iteration, force, e
+        if not convex:
+            if shifted_cholesky(band, factor) == 0.0 and force <= tolerance:
+                return CONVERGED, iteration, force, e
+        elif cholesky(band, 0.0, factor):
+            if force <= tolerance:
+                return CONVERGED, iteration, force, e
+        else:
+            # Compressed segments make the Hessian indefinite by their axial force over their
+            # length: a Levenberg shift that large stalls the soft modes (60 Newton steps were
+            # not enough for a 60-node arch). Newton's model leaves that part out first; a
+            # shift only where it is not enough.
+            terms(nodes, rest, k_s, k_b, gradient, model, True)
+            free_band(model, f0, f1, band)
+            shifted_cholesky(band, factor)
         if iteration == max_iterations:
             break
         slope = 0.0
@@ -308,12 +268,12 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
 
 @numba.njit(**_JIT)
 def equilibria(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, blocks, factors,
-               codes, iterations, forces, energies):
+               codes, iterations, forces, energies, convex=False):
     """Run :func:`equilibrium` on a batch (B, ...) of rods; write each one's results."""
     for b in range(nodes.shape[0]):
         codes[b], iterations[b], forces[b], energies[b] = equilibrium(
             nodes[b], poses[b], s, rest, k_s, k_b, tolerance, max_iterations, blocks[b],
-            factors[b])
+            factors[b], 0.0, convex)
 
 
 @numba.njit(**_JIT)
@@ -360,25 +320,6 @@ def sensitivity(poses, blocks, factor, s, rest, moved):
 
 
 @numba.njit(**_JIT)
-def smallest_eigenvalue(factor, guess, iterations):
-    """
-    Return the free Hessian's smallest eigenvalue by inverse iteration on its factor.
-
-    ``guess`` (2 F,) is overwritten with the eigenvector's estimate; the Rayleigh quotient of
-    H^-1 after ``iterations`` solves.
-    """
-    v = guess / np.sqrt(np.sum(guess * guess))
-    value = np.inf
-    for _ in range(iterations):
-        w = v.copy()
-        solve(factor, w)
-        value = 1.0 / np.sum(v * w)
-        v = w / np.sqrt(np.sum(w * w))
-    guess[:] = v
-    return value
-
-
-@numba.njit(**_JIT)
 def positive_beyond(blocks, s, margin):
     """Tell whether every eigenvalue of the free nodes' Hessian exceeds ``margin``."""
     M = blocks.shape[0]
@@ -394,13 +335,6 @@ def sensitivities(poses, blocks, factors, s, rest, moved):
     """Run :func:`sensitivity` on a batch of equilibria: moved (B, M, 2, 6)."""
     for b in range(poses.shape[0]):
         sensitivity(poses[b], blocks[b], factors[b], s, rest, moved[b])
-
-
-@numba.njit(**_JIT)
-def smallest_eigenvalues(factors, guesses, iterations, values):
-    """Run :func:`smallest_eigenvalue` on a batch of factors; guesses (B, 2 F) overwritten."""
-    for b in range(factors.shape[0]):
-        values[b] = smallest_eigenvalue(factors[b], guesses[b], iterations)
 
 
 @numba.njit(**_JIT)

@@ -33,7 +33,8 @@ PARAMETERS = (
          choices=('start', 'target', 'none')),
     Spec('initial_points', [0.0], 'initial shape as a flat list x0, y0, x1, y1, ... (m; '
          'x0, y0, z0, ... with dimension 3); [0.0] = use initial_shape'),
-    Spec('dimension', 2, '2: a planar cable at plane_z; 3: a cable in space (ideal model)', 2, 3),
+    Spec('dimension', 2, '2: a planar cable at plane_z; 3: a cable in space (the ideal model '
+         'or mujoco_air)', 2, 3),
     Spec('num_points', 20, 'nodes of the benchmark shape', 3, 500),
     Spec('max_speed', 0.2, 'largest gripper speed (m/s)', 1e-4, 10.0),
     Spec('publish_rate', 20.0, 'rate (Hz) of the simulation and of current_shape', 0.1, 1000.0),
@@ -41,7 +42,9 @@ PARAMETERS = (
     Spec('plane_z', 0.0, 'z (m) of the plane the cable lies in', -100.0, 100.0),
     Spec('cable_model', 'ideal', "ideal (the cable takes the planned shape at the grippers' "
          'progress), elastic_rod (a quasi-static discrete elastic rod clamped by the grippers) '
-         "or mujoco (MuJoCo's elastic cable, inextensible, in time: the independent physics)",
+         "mujoco (MuJoCo's elastic cable, inextensible, in time: the independent physics) or "
+         'mujoco_air (that cable in the air, hanging under gravity from the grippers; '
+         'dimension 3)',
          choices=tuple(CABLE_MODELS)),
     Spec('stretch_stiffness', 4.8491e3, "elastic rod: K_s * l_s (N), the baseline's by default",
          1e-3, 1e9),
@@ -53,7 +56,8 @@ PARAMETERS = (
          'planar, frictionless, no gravity)'),
     Spec('friction', 0.5, "mujoco on the table: the table's sliding friction coefficient",
          0.0, 5.0),
-    Spec('linear_density', 0.1, "mujoco: the cable's mass per length (kg/m)", 1e-4, 10.0),
+    Spec('linear_density', 0.1, "mujoco: the cable's mass per length (kg/m; the planner's "
+         'own in the air is 0.05)', 1e-4, 10.0),
     Spec('radius', 0.005, "mujoco: the cable's radius (m)", 1e-4, 0.1),
     Spec('damping', 0.03, "mujoco: the cable's bending damping (s)", 0.0, 10.0),
     Spec('shape_noise', 0.0, 'standard deviation (m) of the noise added to each published '
@@ -89,6 +93,10 @@ def cable_options(values):
         return {name: values[name] for name in ('bend_stiffness', 'linear_density', 'radius',
                                                 'damping', 'friction', 'table')} | {
             'subdivisions': values['rod_subdivisions']}
+    if model == 'mujoco_air':
+        return {name: values[name] for name in ('bend_stiffness', 'linear_density', 'radius',
+                                                'damping')} | {
+            'subdivisions': values['rod_subdivisions']}
     return {}
 
 
@@ -98,6 +106,11 @@ class MockGripperNode(Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         values = declare(self, PARAMETERS)
+        if (values['cable_model'] == 'mujoco_air') != (values['dimension'] == 3) and (
+                values['cable_model'] != 'ideal'):
+            raise ValueError(f'cable_model {values["cable_model"]} takes dimension '
+                             f'{3 if values["cable_model"] == "mujoco_air" else 2}, got '
+                             f'{values["dimension"]}')
         shape = initial_shape(values['initial_points'], values['initial_shape'],
                               values['initial_placement'], values['num_points'],
                               values['dimension'], values['plane_z'])

@@ -10,5 +10,11 @@ def mujoco_cable(shape, **options):
     return MujocoCable(shape, CableProperties(**options), subdivisions)
 
 
-CABLE_MODELS = {'ideal': IdealCable, 'elastic_rod': ElasticRod, 'mujoco': mujoco_cable}
+def mujoco_air(shape, **options):
+    """Return MuJoCo's cable in the air (gravity on, no table): shapes (N, 3)."""
+    return mujoco_cable(shape, air=True, **options)
+
+
+CABLE_MODELS = {'ideal': IdealCable, 'elastic_rod': ElasticRod, 'mujoco': mujoco_cable,
+                'mujoco_air': mujoco_air}
 """Cable models by name: each takes the initial shape (N, d) and the model's options."""

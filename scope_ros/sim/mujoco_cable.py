@@ -48,7 +48,10 @@ class CableProperties:
     friction : float
         The table's sliding friction coefficient (table only).
     table : bool
-        On a table with gravity and friction; False: planar, frictionless, no gravity.
+        On a table with gravity and friction.
+    air : bool
+        In the air: gravity on, no table, no contacts, the cable free in space (its shapes
+        (N, 3)). Neither: planar, frictionless, no gravity (the planner's planar model).
 
     """
 
@@ -58,6 +61,7 @@ class CableProperties:
     damping: float = 0.03
     friction: float = 0.5
     table: bool = False
+    air: bool = False
 
     def __post_init__(self):
         """Refuse properties no cable has."""
@@ -67,6 +71,13 @@ class CableProperties:
         if self.damping < 0.0 or self.friction < 0.0:
             raise ValueError('damping and friction must not be negative, got '
                              f'{self.damping} and {self.friction}')
+        if self.table and self.air:
+            raise ValueError('a cable is on a table or in the air, not both')
+
+    @property
+    def dimension(self):
+        """Return d of the cable's shapes: 3 in the air, 2 in the plane or on a table."""
+        return 3 if self.air else 2
 
 
 def _model_xml(length, vertices, subdivisions, cable):
@@ -82,15 +93,25 @@ def _model_xml(length, vertices, subdivisions, cable):
         contact = (f'<contact condim="3" friction="{friction}" selfcollide="none" '
                    'solref="0.002 1"/>')
         dof = ''
+    elif cable.air:
+        option = 'gravity="0 0 -9.81"'
+        floor = ''
+        contact = '<contact contype="0" conaffinity="0" selfcollide="none"/>'
+        dof = ''
     else:
         option = 'gravity="0 0 0"'
         floor = ''
         contact = '<contact contype="0" conaffinity="0"/>'
         dof = ' dof="2d"'
-    clamps = [f'<connect body1="rod_{k}" body2="gripL" anchor="0 0 0" solref="2e-4 1"/>'
+    # In the air the constraints are made stiffer than MuJoCo's default impedance (0.9 to
+    # 0.95), which lets a hanging cable's edges shorten by 0.15 % under its own elastic forces
+    # (0.9 mm over 0.6 m) and moves its shape by 0.8 mm: the judge's artefact, at the size of
+    # what it judges. At 0.99 to 0.999 the edges keep their length within 0.02 %.
+    stiff = ' solimp="0.99 0.999 0.001"' if cable.air else ''
+    clamps = [f'<connect body1="rod_{k}" body2="gripL" anchor="0 0 0" solref="2e-4 1"{stiff}/>'
               for k in range(subdivisions + 1)]
     clamps += [f'<connect body1="rod_{vertices - 1 - k}" body2="gripR" anchor="0 0 0" '
-               'solref="2e-4 1"/>' for k in range(subdivisions + 1)]
+               f'solref="2e-4 1"{stiff}/>' for k in range(subdivisions + 1)]
     return f"""<mujoco>
   <option timestep="{TIMESTEP}" {option} integrator="discrete" solver="Newton"
           iterations="50" tolerance="1e-10"/>
@@ -102,7 +123,7 @@ def _model_xml(length, vertices, subdivisions, cable):
               radius="{cable.radius}" mass="{cable.linear_density * length}"
               pos="{length / 2} 0 {z}"{dof}>
       {contact}
-      <edge equality="true" solref="2e-4 1"/>
+      <edge equality="true" solref="2e-4 1"{stiff}/>
       <elasticity young="{young}" poisson="0.3" damping="{cable.damping}"/>
     </flexcomp>
   </worldbody>
@@ -133,9 +154,9 @@ class MujocoCable(CableModel):
 
     Parameters
     ----------
-    shape : array_like, shape (N, 2)
-        The cable's initial shape; its length is the cable's. The cable is placed there with
-        its grippers at the shape's end poses and left to settle.
+    shape : array_like, shape (N, d)
+        The cable's initial shape (d = 3 in the air, else 2); its length is the cable's. The
+        cable is placed there with its grippers at the shape's end poses and left to settle.
     cable : CableProperties, optional
         The physical cable (the baseline's stiffness, planar and frictionless by default).
     subdivisions : int
@@ -148,9 +169,11 @@ class MujocoCable(CableModel):
         super().__init__(shape)
         mujoco.set_mju_user_warning(_keep)
         self.cable = cable or CableProperties()
-        if self._shape.shape[1] != 2 or len(self._shape) < 3:
-            raise ValueError('the MuJoCo cable is planar, of at least 3 nodes; got a shape of '
-                             f'{self._shape.shape}')
+        d = self.cable.dimension
+        if self._shape.shape[1] != d or len(self._shape) < 3:
+            raise ValueError(f'the MuJoCo cable {"in the air" if d == 3 else "in the plane"} '
+                             f'takes a shape of at least 3 nodes of {d} coordinates; got a '
+                             f'shape of {self._shape.shape}')
         self._mujoco = mujoco
         self.subdivisions = s = int(subdivisions)
         self.length = float(shapes.length(self._shape))
@@ -177,7 +200,7 @@ class MujocoCable(CableModel):
     @property
     def shape(self):
         """Return the cable's N nodes (N, d): every ``subdivisions``-th vertex (planar: x, y)."""
-        return self.data.flexvert_xpos[::self.subdivisions, :2].copy()
+        return self.data.flexvert_xpos[::self.subdivisions, :self.cable.dimension].copy()
 
     @property
     def engine_warnings(self):

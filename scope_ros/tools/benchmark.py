@@ -47,6 +47,10 @@ def parse_args(argv):
     parser.add_argument('--physical', action='store_true',
                         help='measure only scope_physical executed on MuJoCo: the four tasks '
                         'and three random targets, both guides, beside the energy baseline')
+    parser.add_argument('--air', action='store_true',
+                        help='measure only a cable in the air: hanging-cable tasks at three '
+                        'stiffness-to-weight ratios, every 3D method planned and executed on '
+                        "MuJoCo's hanging cable, then scope_physical at N x T up to 60 x 50")
     parser.add_argument('--shutdown', action='store_true',
                         help='measure only Ctrl-C: each method during long solves and the mock '
                         'while it streams, at least 30 fresh processes each, once and again')
@@ -111,6 +115,15 @@ def main(argv=None):
                                          + name.replace('->', '_to_').replace(' ', '_')
                                          + '.png'), name, plans)
         publish(args.output_dir, 'physical', physical.markdown(rows), rows, machine)
+    elif args.air:
+        from scope_ros.tools.bench import air
+        rows, plans = air.run(args.num_steps, max(args.repeats // 4, 1))
+        air.figure(os.path.join(args.output_dir, 'air.png'), plans)
+        # Written once before the (long) sizes sweep, and again with it.
+        publish(args.output_dir, 'air', air.markdown(rows), rows, machine)
+        size_rows = air.sizes()
+        publish(args.output_dir, 'air', air.markdown(rows, size_rows), rows + size_rows,
+                machine)
     elif args.shutdown:
         from scope_ros.tools.bench import shutdown
         rows = shutdown.run(args.output_dir, max(args.repeats, 30), progress)

@@ -54,9 +54,11 @@ class Method(enum.Enum):
     INEXTENSIBLE = 'scope_inextensible'
     """SCOPE, then convex refinements until every segment has its rest length."""
     PHYSICAL = 'scope_physical'
-    """Gripper poses whose stable rod equilibria follow the refined plan (planar)."""
+    """Gripper poses whose stable rod equilibria follow the refined plan: on a table in the
+    plane, hanging under gravity in space."""
     ENERGY = 'energy'
-    """The energy-based baseline of the paper's comparison (planar; seconds per plan)."""
+    """The energy-based baseline of the paper's comparison (in space: under gravity; seconds
+    per plan)."""
 
     @property
     def capabilities(self):
@@ -68,13 +70,13 @@ class Method(enum.Enum):
         return dimension in self.capabilities.dimensions
 
 
-PLANE, SPACE = frozenset({2}), frozenset({2, 3})
+SPACE = frozenset({2, 3})
 
 CAPABILITIES = {
     Method.SCOPE: Capabilities(SPACE, False, False, scope.Backend),
     Method.INEXTENSIBLE: Capabilities(SPACE, False, True, inextensible.Backend),
-    Method.PHYSICAL: Capabilities(PLANE, True, False, physical.Backend),
-    Method.ENERGY: Capabilities(PLANE, False, False, energy.Backend),
+    Method.PHYSICAL: Capabilities(SPACE, True, False, physical.Backend),
+    Method.ENERGY: Capabilities(SPACE, False, False, energy.Backend),
 }
 """Every method's capabilities: dimensions, physical, keeps_inexact, backend."""
 

@@ -18,7 +18,7 @@ class Backend(base.Backend):
         if planner is None:
             planner = self._physical[rod] = PhysicalPlanner(
                 self.planner, rod.subdivisions, rod.stretch_stiffness, rod.bend_stiffness,
-                rod.max_tension, rod.min_stability)
+                rod.max_tension, rod.min_stability, rod.linear_density, rod.gravity)
         return planner
 
     def plan(self, job):

@@ -82,6 +82,23 @@ def test_the_hanging_rods_gradient_is_its_energys():
                                atol=1e-6 * np.abs(numeric).max())
 
 
+
+def test_the_weights_lever_is_the_equilibriums_change_with_the_density():
+    # d(nodes)/d(rho) by one solve on the factor, against equilibria at rho -+ 1 % (central
+    # differences: their error is second order, (1 %)^2 / 6 of the change here).
+    poses = air.target_poses('lift')
+    rho, step = 0.05, 5e-4
+    found = {}
+    for density in (rho - step, rho, rho + step):
+        rod = HangingRod(20, 0.6, 3, bend_stiffness=0.02, linear_density=density)
+        shape = air.on_rod(air.Cable(0.02, density), poses[None], air.arc(20))[0]
+        found[density] = rod.equilibrium(rod.refine(shape), poses)
+    rod = HangingRod(20, 0.6, 3, bend_stiffness=0.02, linear_density=rho)
+    lever = rod.weight_sensitivity(found[rho])
+    numeric = (found[rho + step].nodes - found[rho - step].nodes) / (2.0 * step)
+    assert np.abs(numeric).max() > 5e-3                 # m per kg/m: it hangs lower
+    np.testing.assert_allclose(lever, numeric, rtol=0, atol=1e-4 * np.abs(numeric).max())
+
 @pytest.mark.parametrize('name', ('lift', 'swing'))
 def test_mujocos_hanging_cable_takes_the_planned_shapes(name, resting):
     # The targets: executed vs planned <= 1 mm mean and <= 5 mm at any step, final
@@ -143,6 +160,7 @@ def test_the_planner_node_plans_a_hanging_cable_and_the_mock_in_the_air_follows(
     from rclpy.parameter import Parameter
     from scope_ros.ros import interface, messages
     from scope_ros.ros.mock_gripper_node import MockGripperNode
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
     start, target = resting['lift']
     planner = make_planner(ros, step_duration=0.3, method='scope_physical', dimension=3,
                            bend_stiffness=CABLE.bend_stiffness,
@@ -160,9 +178,13 @@ def test_the_planner_node_plans_a_hanging_cable_and_the_mock_in_the_air_follows(
         DiagnosticArray, interface.DIAGNOSTICS,
         lambda msg: [outcomes(s) for s in msg.status if s.name == interface.OUTCOME_STATUS],
         interface.REQUESTS)
+    grippers = Collector()
+    loop.node.create_subscription(MultiDOFJointTrajectory, interface.GRIPPER_TRAJECTORY,
+                                  grippers, interface.LATCHED)
     assert loop.current.wait_for()
     loop.send(planner, target)
     assert outcomes.wait_for(timeout=120.0), 'no outcome status'
+    assert grippers.wait_for()
     values = status_values(outcomes.messages[0])
     true = shapes.shape_error(mock.sim.model.shape, target).mean
     assert true < 1e-3 and float(values['observed_final_error_m']) < 1e-3, (
@@ -175,6 +197,15 @@ def test_the_planner_node_plans_a_hanging_cable_and_the_mock_in_the_air_follows(
         for k, msg in enumerate(gripper.messages[:len(plan)]):
             np.testing.assert_allclose(messages.quaternion_to_direction(msg.pose.orientation),
                                        ends[k] / np.linalg.norm(ends[k]), atol=1e-9)
+    # gripper_trajectory (for controllers) carries the same orientations, step by step.
+    points = grippers.messages[-1].points
+    assert len(points) == len(plan)
+    for k, point in enumerate(points):
+        for j, (k0, k1) in enumerate(((0, 1), (-2, -1))):
+            end = plan[k, k1] - plan[k, k0]
+            np.testing.assert_allclose(
+                messages.quaternion_to_direction(point.transforms[j].rotation),
+                end / np.linalg.norm(end), atol=1e-9)
     turned_up = [messages.quaternion_to_direction(m.pose.orientation)[2]
                  for m in loop.waypoints[1].messages[:len(plan)]]
     assert max(turned_up) > 0.5                       # the right end turned 50 degrees up

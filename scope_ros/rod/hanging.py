@@ -31,7 +31,7 @@ import numpy as np
 
 from scope_ros.core.motion import YAW_LENGTH
 from scope_ros.core.poses import GripperPoses
-from scope_ros.rod import kernel3d
+from scope_ros.rod import banded, kernel3d
 from scope_ros.rod.clamped import ClampedRod
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -109,6 +109,23 @@ class HangingRod(ClampedRod):
         """Return EI / (rho |g| L^3): bending against weight (small: the cable hangs)."""
         return self.bend_stiffness / (self.linear_density * float(np.linalg.norm(self.gravity))
                                       * self.cable_length ** 3)
+
+    def weight_sensitivity(self, equilibrium):
+        """
+        Return d(nodes)/d(rho), (M, 3) in m per kg/m, at an equilibrium: the weight's lever.
+
+        Only the weight depends on rho: the free nodes' gradient is elastic - rho l_r g, so
+        H_ff dx_f/d rho = l_r g, one banded solve on the equilibrium's own factor (the clamped
+        nodes do not move). With the pose sensitivities it is what a Broyden-type update needs
+        to correct the poses and the stiffness-to-weight ratio EI / (rho g L^3) together (at a
+        fixed EI, d rho / d ratio = -rho / ratio).
+        """
+        free = self.free
+        rhs = np.tile(self.rest * self.gravity, free.stop - free.start)
+        banded.solve(equilibrium.factor, rhs)
+        out = np.zeros((self.size, 3))
+        out[free] = rhs.reshape(-1, 3)
+        return out
 
     # --- poses ------------------------------------------------------------------------------
 

@@ -22,11 +22,17 @@ MOVE, SETTLE = 0.5, 2.0
 CABLE = air.Cable()
 """The default cable: 0.6 m, EI 0.02 N m^2, 0.05 kg/m (EI / (rho g L^3) = 0.19)."""
 
+SOFT = air.Cable.of_ratio(0.05)
+"""A soft cable (EI / (rho g L^3) = 0.05): its weight, more than its bending, sets its shape
+(the default's, bent 0.2 m in 0.6 m, is much the weightless elastica's)."""
+
 
 @pytest.fixture(scope='module')
 def resting():
     """Return the resting start and target of some tasks on MuJoCo: {name: (s, t)}, once."""
-    return {name: air.task(name, CABLE, air.on_mujoco) for name in ('lift', 'swing')}
+    out = {name: air.task(name, CABLE, air.on_mujoco) for name in ('lift', 'swing')}
+    out['soft lift'] = air.task('lift', SOFT, air.on_mujoco)
+    return out
 
 
 def planner(cable=CABLE):
@@ -82,7 +88,6 @@ def test_the_hanging_rods_gradient_is_its_energys():
                                atol=1e-6 * np.abs(numeric).max())
 
 
-
 def test_the_weights_lever_is_the_equilibriums_change_with_the_density():
     # d(nodes)/d(rho) by one solve on the factor, against equilibria at rho -+ 1 % (central
     # differences: their error is second order, (1 %)^2 / 6 of the change here).
@@ -99,18 +104,23 @@ def test_the_weights_lever_is_the_equilibriums_change_with_the_density():
     assert np.abs(numeric).max() > 5e-3                 # m per kg/m: it hangs lower
     np.testing.assert_allclose(lever, numeric, rtol=0, atol=1e-4 * np.abs(numeric).max())
 
-@pytest.mark.parametrize('name', ('lift', 'swing'))
+
+@pytest.mark.parametrize('name', ('lift', 'swing', 'soft lift'))
 def test_mujocos_hanging_cable_takes_the_planned_shapes(name, resting):
     # The issue's targets: executed vs planned <= 1 mm mean and <= 5 mm at any step, final
     # within 1 mm of the target and within 0.5 mm of the prediction; no reversal, largest step
     # at most 2.5 times the median. A swing of 70 degrees is where SCOPE's own poses, which
     # know no weight, tilt the ends and the cable snaps over: no snap here.
     start, target = resting[name]
-    result = planner().plan(start, target, 20)
+    cable = SOFT if name.startswith('soft') else CABLE
+    result = planner(cable).plan(start, target, 20)
     assert result.success, result.reason
     assert 'snap' not in (result.warning or '')
-    run = execution.on_mujoco(result.trajectory, start, target, air.properties(CABLE),
+    run = execution.on_mujoco(result.trajectory, start, target, air.properties(cable),
                               move_time=MOVE, settle_time=SETTLE)
+    print(f'{name}: executed vs planned {1e3 * run.planned_mean:.3f} mm mean, '
+          f'{1e3 * run.step_means.max():.3f} mm at worst, final {1e3 * run.final_mean:.3f} '
+          f'mm, predicted {1e3 * result.final_error:.3f} mm')
     assert run.planned_mean < 1e-3 and run.step_means.max() < 5e-3, (
         run.planned_mean, run.step_means.max())
     assert run.final_mean < 1e-3 and abs(run.final_mean - result.final_error) < 5e-4, (
@@ -128,6 +138,22 @@ def test_a_geometric_plan_is_not_what_a_hanging_cable_does(resting):
     run = execution.on_mujoco(result.trajectory, start, target, air.properties(CABLE),
                               move_time=MOVE, settle_time=SETTLE)
     assert run.planned_mean > 1e-3, run.planned_mean
+
+
+def test_the_weight_in_the_planners_rod_is_what_a_soft_cable_follows(resting):
+    # A soft cable's shape is its weight's: planned by the rod without it (the planar rod's
+    # physics in space), the same plan's shapes are 0.7 mm from MuJoCo's, against 0.03 mm
+    # with it (both models hang alike: what is left is their bending). At least 5 times.
+    start, target = resting['soft lift']
+    errors = []
+    for density in (SOFT.linear_density, 1e-6):
+        result = PhysicalPlanner(bend_stiffness=SOFT.bend_stiffness,
+                                 linear_density=density).plan(start, target, 20)
+        assert result.success, result.reason
+        errors.append(execution.on_mujoco(result.trajectory, start, target,
+                                          air.properties(SOFT), move_time=MOVE,
+                                          settle_time=SETTLE).planned_mean)
+    assert 5.0 * errors[0] < errors[1], errors
 
 
 def test_a_target_no_hanging_cable_rests_in_gets_the_closest_with_its_error_predicted(resting):

@@ -32,6 +32,7 @@ def resting():
     """Return the resting start and target of some tasks on MuJoCo: {name: (s, t)}, once."""
     out = {name: air.task(name, CABLE, air.on_mujoco) for name in ('lift', 'swing')}
     out['soft lift'] = air.task('lift', SOFT, air.on_mujoco)
+    out['soft swing'] = air.task('swing', SOFT, air.on_mujoco)
     return out
 
 
@@ -105,17 +106,19 @@ def test_the_weights_lever_is_the_equilibriums_change_with_the_density():
     np.testing.assert_allclose(lever, numeric, rtol=0, atol=1e-4 * np.abs(numeric).max())
 
 
-@pytest.mark.parametrize('name', ('lift', 'swing', 'soft lift'))
+@pytest.mark.parametrize('name', ('lift', 'swing', 'soft lift', 'soft swing'))
 def test_mujocos_hanging_cable_takes_the_planned_shapes(name, resting):
     # The issue's targets: executed vs planned <= 1 mm mean and <= 5 mm at any step, final
     # within 1 mm of the target and within 0.5 mm of the prediction; no reversal, largest step
     # at most 2.5 times the median. A swing of 70 degrees is where SCOPE's own poses, which
-    # know no weight, tilt the ends and the cable snaps over: no snap here.
+    # know no weight, tilt the ends and the cable snaps over: no snap here. The soft swing was
+    # refused (its stability margin's difference quotient found no equilibrium near a fold,
+    # and that ended the search).
     start, target = resting[name]
     cable = SOFT if name.startswith('soft') else CABLE
     result = planner(cable).plan(start, target, 20)
     assert result.success, result.reason
-    assert 'snap' not in (result.warning or '')
+    assert 'snaps the cable' not in (result.warning or '')      # no snap: a fold is refused
     run = execution.on_mujoco(result.trajectory, start, target, air.properties(cable),
                               move_time=MOVE, settle_time=SETTLE)
     print(f'{name}: executed vs planned {1e3 * run.planned_mean:.3f} mm mean, '

@@ -319,6 +319,16 @@ class PhysicalPlanner:
                 if error.index > 1:
                     guess_nodes[:error.index] = rod.follow(first.nodes,
                                                            guess_poses[:error.index])
+                if rod.dimension == 3:
+                    # A hanging cable's reference shape, which knows no weight, is a poor
+                    # start for Newton (a soft cable's took 60 steps and stopped): past the
+                    # fold the guess goes on from the cable where it landed, step by step.
+                    for t in range(max(error.index, 1), len(guess_poses)):
+                        try:
+                            guess_nodes[t] = rod.equilibrium(guess_nodes[t - 1],
+                                                             guess_poses[t]).nodes
+                        except EquilibriumError:
+                            break
         # Newton from guesses far off (a reference shape): its convex model where the shifted
         # steps stall (a 60-node arch's took 60 steps and stopped).
         equilibria = [first] + rod.equilibria(guess_nodes[1:], guess_poses[1:], fallback=True)

@@ -278,8 +278,14 @@ class PoseSearch:
             np.add.at(gradient, t, Js * rs[:, None])
         short = self._shortfall(state.margins)[1:]
         for t in np.flatnonzero(short > 0.0):
-            Jm = -np.sqrt(self.stability) * STABILITY_LENGTH / self.min_margin * (
-                self._margin_gradient(state, t + 1))
+            try:
+                slope = self._margin_gradient(state, t + 1)
+            except EquilibriumError:
+                # A step near a fold, where the poses moved by MARGIN_STEP find no equilibrium
+                # in DIRECT_NEWTON steps (a soft hanging cable's swing): its margin's pull
+                # waits for the next iteration, rather than ending the search.
+                continue
+            Jm = -np.sqrt(self.stability) * STABILITY_LENGTH / self.min_margin * slope
             blocks[t] += np.outer(Jm, Jm)
             gradient[t] += Jm * short[t]
         # The lower blocks (t + k, t), k = 0, 1, 2, of J'J: the steps' own, then the constant

@@ -51,6 +51,7 @@ docs: build
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --scaling-methods --output-dir docs/benchmark
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --active-cones --output-dir docs/benchmark
 	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --physical --output-dir docs/benchmark
+	$(SETUP) && install/scope_ros/lib/scope_ros/benchmark --air --output-dir docs/benchmark
 
 clean:
 	rm -rf build install log output .pytest_cache

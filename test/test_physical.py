@@ -305,11 +305,10 @@ def test_fine_targets_get_physical_and_scope_plans(num_points, guide, task):
 @pytest.mark.parametrize('seed', (2, 4))
 def test_fine_random_arches_are_planned(seed):
     # At N = 60, T = 50 these random smooth arches (angle guide) were refused: "no equilibrium
-    # after 60 Newton steps". Seed 2: Newton from the reference's shapes, where compressed links
-    # make the Hessian indefinite and a Levenberg shift that large stalled the soft modes; it
-    # now leaves their negative transverse part out first. Seed 4: the other guide's poses,
-    # tried after a fold, led Newton astray, and that ended the plan; the followed prefix is
-    # searched instead. The plan is still checked as every plan is: followed without a fold.
+    # after 60 Newton steps". Their first search's plan passes a fold; the search again from
+    # the other guide's poses then found no equilibrium from those poses' reference shapes, and
+    # that ended the plan, where the search from the followed prefix (the cable's own way up to
+    # the fold) plans it. The plan is still checked as every plan is: followed without a fold.
     start, target = tasks.random_task(seed, 60)
     result = PhysicalPlanner().plan(start, target, 50, 'angle')
     assert result.success, result.reason

@@ -329,9 +329,7 @@ class PhysicalPlanner:
                                                              guess_poses[t]).nodes
                         except EquilibriumError:
                             break
-        # Newton from guesses far off (a reference shape): its convex model where the shifted
-        # steps stall (a 60-node arch's took 60 steps and stopped).
-        equilibria = [first] + rod.equilibria(guess_nodes[1:], guess_poses[1:], fallback=True)
+        equilibria = [first] + rod.equilibria(guess_nodes[1:], guess_poses[1:])
         search = PoseSearch(rod, wanted, target, self.max_tension,
                             self.min_stability * self.scale(rod), kept_directions,
                             END_WEIGHT_IN_AIR if rod.dimension == 3 else END_WEIGHT,

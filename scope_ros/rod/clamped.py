@@ -173,10 +173,6 @@ class ClampedRod:
     coordinates = 6
     """C: pose coordinates (left x, y, yaw, right x, y, yaw)."""
 
-    convex_newton = False
-    """Newton's model leaves out compressed links' negative stiffness first (else only as a
-    fallback, :meth:`equilibria`): the shifted steps stay in the basin they start in."""
-
     def __init__(self, num_points, cable_length, subdivisions=1,
                  stretch_stiffness=STRETCH_STIFFNESS, bend_stiffness=BEND_STIFFNESS):
         s = int(subdivisions)
@@ -322,7 +318,7 @@ class ClampedRod:
         return self.equilibria(np.asarray(nodes, dtype=float)[None],
                                np.asarray(poses, dtype=float)[None], max_iterations)[0]
 
-    def equilibria(self, nodes, poses, max_iterations=MAX_NEWTON, fallback=False):
+    def equilibria(self, nodes, poses, max_iterations=MAX_NEWTON):
         """
         Return the equilibria of B rods, each nearest its ``nodes``: a list of B.
 
@@ -334,9 +330,6 @@ class ClampedRod:
             Each one's clamps.
         max_iterations : int
             Newton steps at the most.
-        fallback : bool
-            Where one reaches none, try again from its ``nodes`` with Newton's convex model
-            (the kernel's ``convex``: from a guess far off, where the shift alone stalls).
 
         Raises
         ------
@@ -352,23 +345,10 @@ class ClampedRod:
         codes = np.empty(count, dtype=np.int64)
         iterations = np.empty(count, dtype=np.int64)
         forces, energies = np.empty(count), np.empty(count)
-        start = x.copy()
         self.kernel.equilibria(x, poses, self.subdivisions, self.rest, *self.physics,
                                self.tolerance, max_iterations, blocks, factors, codes,
-                               iterations, forces, energies, self.convex_newton)
+                               iterations, forces, energies)
         failed = np.flatnonzero(codes != kernel.CONVERGED)
-        if failed.size and fallback and not self.convex_newton:
-            # The failed ones again, as a batch of their own (fancy indexing copies: the
-            # results are written back).
-            out = [start[failed], blocks[failed], factors[failed], codes[failed],
-                   iterations[failed], forces[failed], energies[failed]]
-            self.kernel.equilibria(out[0], poses[failed], self.subdivisions, self.rest,
-                                   *self.physics, self.tolerance, max_iterations, *out[1:],
-                                   True)
-            for array, part in zip((x, blocks, factors, codes, iterations, forces, energies),
-                                   out):
-                array[failed] = part
-            failed = np.flatnonzero(codes != kernel.CONVERGED)
         if failed.size:
             b = int(failed[0])
             raise EquilibriumError(_FAILURES[int(codes[b])].format(

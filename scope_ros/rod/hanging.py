@@ -59,8 +59,6 @@ class HangingRod(ClampedRod):
     kernel = kernel3d
     dimension = 3
     coordinates = kernel3d.COORDINATES
-    convex_newton = True
-    """A hanging cable's swing is soft: the Levenberg shift alone stalls it."""
 
     def __init__(self, num_points, cable_length, subdivisions=1, stretch_stiffness=None,
                  bend_stiffness=None, linear_density=LINEAR_DENSITY, gravity=GRAVITY):

@@ -66,15 +66,13 @@ def energy(nodes, rest, k_s, k_b):
 
 
 @numba.njit(**_JIT)
-def terms(nodes, rest, k_s, k_b, gradient, blocks, convex_stretch=False):
+def terms(nodes, rest, k_s, k_b, gradient, blocks):
     """
     Return the energy; write the gradient (M, 2) and the node Hessian's blocks (M, 3, 2, 2).
 
     The Hessian over the segments is block tridiagonal (stretch on the diagonal, bending on it
     and between neighbouring segments); each segment is the difference of its two nodes, which
-    gives the node blocks. With ``convex_stretch`` a compressed segment's transverse stiffness,
-    k_s (1 - l_r / |e|) < 0, is left out (Newton's model where the exact Hessian is not
-    positive definite, as in :mod:`scope_ros.rod.kernel3d`).
+    gives the node blocks.
     """
     M = nodes.shape[0]
     S = M - 1
@@ -135,10 +133,6 @@ def terms(nodes, rest, k_s, k_b, gradient, blocks, convex_stretch=False):
         hxx = 2.0 * ex[j] * ey[j] / fourth
         hxy = (ey[j] * ey[j] - ex[j] * ex[j]) / fourth
         stretch = k_s * (1.0 - ratio)
-        if convex_stretch and ratio > 1.0:
-            # k_s [(1 - r)(I - u u') + u u'] without its negative transverse part.
-            stretch = 0.0
-            ratio = 1.0
         dxx[j + 1] = stretch + k_s * ratio * ux * ux + k_b * count * px[j] * px[j] + turn * hxx
         dxy[j + 1] = k_s * ratio * ux * uy + k_b * count * px[j] * py[j] + turn * hxy
         dyy[j + 1] = stretch + k_s * ratio * uy * uy + k_b * count * py[j] * py[j] - turn * hxx
@@ -184,7 +178,7 @@ def clamp(nodes, poses, s, rest):
 
 @numba.njit(**_JIT)
 def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, blocks, factor,
-                max_move=0.0, convex=False):
+                max_move=0.0):
     """
     Find the equilibrium nearest ``nodes`` (M, 2, overwritten) with the clamps at ``poses``.
 
@@ -194,11 +188,7 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
     Hessian and the free nodes' Cholesky factor there (for the sensitivity and the margin).
     ``max_move`` (m, if positive) caps how far a step moves a node: the descent then stays in
     the basin it starts in, as a relaxing cable does, where a long Newton step along a soft
-    mode could cross into a neighbouring one. With ``convex``, where the Hessian is not
-    positive definite Newton's model first leaves out the compressed segments' negative
-    transverse stiffness, and shifts only if that is not enough (as the hanging rod's does):
-    it reaches equilibria the shift alone stalls before (from a guess far off), but it may
-    descend into another basin than the shifted steps would, so it is the fallback.
+    mode could cross into a neighbouring one.
     """
     M = nodes.shape[0]
     f0, f1 = s + 1, M - s - 1
@@ -208,7 +198,6 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
     band = np.empty((BAND + 1, n))
     step = np.empty(n)
     trial = nodes.copy()
-    model = np.empty_like(blocks)
     e = terms(nodes, rest, k_s, k_b, gradient, blocks)
     force = 0.0
     for iteration in range(max_iterations + 1):
@@ -218,20 +207,8 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
         if not np.isfinite(e) or not np.isfinite(force):
             return NOT_FINITE, iteration, force, e
         free_band(blocks, f0, f1, band)
-        if not convex:
-            if shifted_cholesky(band, factor) == 0.0 and force <= tolerance:
-                return CONVERGED, iteration, force, e
-        elif cholesky(band, 0.0, factor):
-            if force <= tolerance:
-                return CONVERGED, iteration, force, e
-        else:
-            # Compressed segments make the Hessian indefinite by their axial force over their
-            # length: a Levenberg shift that large stalls the soft modes (60 Newton steps were
-            # not enough for a 60-node arch). Newton's model leaves that part out first; a
-            # shift only where it is not enough.
-            terms(nodes, rest, k_s, k_b, gradient, model, True)
-            free_band(model, f0, f1, band)
-            shifted_cholesky(band, factor)
+        if shifted_cholesky(band, factor) == 0.0 and force <= tolerance:
+            return CONVERGED, iteration, force, e
         if iteration == max_iterations:
             break
         slope = 0.0
@@ -268,12 +245,12 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, bloc
 
 @numba.njit(**_JIT)
 def equilibria(nodes, poses, s, rest, k_s, k_b, tolerance, max_iterations, blocks, factors,
-               codes, iterations, forces, energies, convex=False):
+               codes, iterations, forces, energies):
     """Run :func:`equilibrium` on a batch (B, ...) of rods; write each one's results."""
     for b in range(nodes.shape[0]):
         codes[b], iterations[b], forces[b], energies[b] = equilibrium(
             nodes[b], poses[b], s, rest, k_s, k_b, tolerance, max_iterations, blocks[b],
-            factors[b], 0.0, convex)
+            factors[b])
 
 
 @numba.njit(**_JIT)

@@ -195,7 +195,7 @@ def clamp(nodes, poses, s, rest):
 
 @numba.njit(**_JIT)
 def equilibrium(nodes, poses, s, rest, k_s, k_b, masses, gravity, tolerance, max_iterations,
-                blocks, factor, max_move=0.0, convex=True):
+                blocks, factor, max_move=0.0):
     """
     Find the equilibrium nearest ``nodes`` (M, 3, overwritten) with the clamps at ``poses``.
 
@@ -206,8 +206,6 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, masses, gravity, tolerance, max
     iterations, largest force on a free node, energy)``; at CONVERGED, ``blocks`` and
     ``factor`` hold the Hessian and the free nodes' Cholesky factor there. ``max_move`` (m, if
     positive) caps how far a step moves a node, so that the descent stays in its basin.
-    ``convex`` False: the Levenberg shift alone, as the planar rod's first try (a hanging cable
-    needs the model without the compressed links' part: the shift stalls its swing).
     """
     M = nodes.shape[0]
     f0, f1 = s + 1, M - s - 1
@@ -228,10 +226,7 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, masses, gravity, tolerance, max
         if not np.isfinite(e) or not np.isfinite(force):
             return NOT_FINITE, iteration, force, e
         free_band(blocks, f0, f1, band)
-        if not convex:
-            if shifted_cholesky(band, factor) == 0.0 and force <= tolerance:
-                return CONVERGED, iteration, force, e
-        elif cholesky(band, 0.0, factor):
+        if cholesky(band, 0.0, factor):
             if force <= tolerance:
                 return CONVERGED, iteration, force, e
         else:
@@ -281,12 +276,12 @@ def equilibrium(nodes, poses, s, rest, k_s, k_b, masses, gravity, tolerance, max
 
 @numba.njit(**_JIT)
 def equilibria(nodes, poses, s, rest, k_s, k_b, masses, gravity, tolerance, max_iterations,
-               blocks, factors, codes, iterations, forces, energies, convex=True):
+               blocks, factors, codes, iterations, forces, energies):
     """Run :func:`equilibrium` on a batch (B, ...) of rods; write each one's results."""
     for b in range(nodes.shape[0]):
         codes[b], iterations[b], forces[b], energies[b] = equilibrium(
             nodes[b], poses[b], s, rest, k_s, k_b, masses, gravity, tolerance, max_iterations,
-            blocks[b], factors[b], 0.0, convex)
+            blocks[b], factors[b])
 
 
 @numba.njit(**_JIT)

@@ -10,7 +10,7 @@ mock_gripper:
     publish_rate: 20.0        # Hz of the simulation and of current_shape
     frame_id: world
     plane_z: 0.0              # m
-    cable_model: ideal        # ideal (takes the planned shape), elastic_rod or mujoco
+    cable_model: ideal        # ideal (takes the planned shape), elastic_rod, mujoco or mujoco_air (3D, hanging)
     stretch_stiffness: 4849.1 # elastic rod: K_s * l_s (N), the baseline's
     bend_stiffness: 0.0447    # elastic rod and mujoco: EI (N m^2), the baseline's
     rod_subdivisions: 3       # elastic rod and mujoco: links per cable segment

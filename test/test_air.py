@@ -36,6 +36,24 @@ def resting():
     return out
 
 
+@pytest.fixture(scope='module')
+def physical(resting):
+    """Return ``plan(name) -> (result, run)``: scope_physical's plan and MuJoCo's run, once."""
+    done = {}
+
+    def plan(name):
+        if name not in done:
+            start, target = resting[name]
+            cable = SOFT if name.startswith('soft') else CABLE
+            result = planner(cable).plan(start, target, 20)
+            run = (execution.on_mujoco(result.trajectory, start, target, air.properties(cable),
+                                       move_time=MOVE, settle_time=SETTLE)
+                   if result.success else None)
+            done[name] = result, run
+        return done[name]
+    return plan
+
+
 def planner(cable=CABLE):
     return PhysicalPlanner(bend_stiffness=cable.bend_stiffness,
                            linear_density=cable.linear_density)
@@ -107,20 +125,16 @@ def test_the_weights_lever_is_the_equilibriums_change_with_the_density():
 
 
 @pytest.mark.parametrize('name', ('lift', 'swing', 'soft lift', 'soft swing'))
-def test_mujocos_hanging_cable_takes_the_planned_shapes(name, resting):
+def test_mujocos_hanging_cable_takes_the_planned_shapes(name, physical):
     # The issue's targets: executed vs planned <= 1 mm mean and <= 5 mm at any step, final
     # within 1 mm of the target and within 0.5 mm of the prediction; no reversal, largest step
     # at most 2.5 times the median. A swing of 70 degrees is where SCOPE's own poses, which
     # know no weight, tilt the ends and the cable snaps over: no snap here. The soft swing was
     # refused (its stability margin's difference quotient found no equilibrium near a fold,
     # and that ended the search).
-    start, target = resting[name]
-    cable = SOFT if name.startswith('soft') else CABLE
-    result = planner(cable).plan(start, target, 20)
+    result, run = physical(name)
     assert result.success, result.reason
     assert 'snaps the cable' not in (result.warning or '')      # no snap: a fold is refused
-    run = execution.on_mujoco(result.trajectory, start, target, air.properties(cable),
-                              move_time=MOVE, settle_time=SETTLE)
     print(f'{name}: executed vs planned {1e3 * run.planned_mean:.3f} mm mean, '
           f'{1e3 * run.step_means.max():.3f} mm at worst, final {1e3 * run.final_mean:.3f} '
           f'mm, predicted {1e3 * result.final_error:.3f} mm')
@@ -143,20 +157,18 @@ def test_a_geometric_plan_is_not_what_a_hanging_cable_does(resting):
     assert run.planned_mean > 1e-3, run.planned_mean
 
 
-def test_the_weight_in_the_planners_rod_is_what_a_soft_cable_follows(resting):
+def test_the_weight_in_the_planners_rod_is_what_a_soft_cable_follows(resting, physical):
     # A soft cable's shape is its weight's: planned by the rod without it (the planar rod's
     # physics in space), the same plan's shapes are 0.7 mm from MuJoCo's, against 0.03 mm
     # with it (both models hang alike: what is left is their bending). At least 5 times.
     start, target = resting['soft lift']
-    errors = []
-    for density in (SOFT.linear_density, 1e-6):
-        result = PhysicalPlanner(bend_stiffness=SOFT.bend_stiffness,
-                                 linear_density=density).plan(start, target, 20)
-        assert result.success, result.reason
-        errors.append(execution.on_mujoco(result.trajectory, start, target,
-                                          air.properties(SOFT), move_time=MOVE,
-                                          settle_time=SETTLE).planned_mean)
-    assert 5.0 * errors[0] < errors[1], errors
+    result, run = physical('soft lift')
+    weightless = PhysicalPlanner(bend_stiffness=SOFT.bend_stiffness,
+                                 linear_density=1e-6).plan(start, target, 20)
+    assert result.success and weightless.success, weightless.reason
+    without = execution.on_mujoco(weightless.trajectory, start, target, air.properties(SOFT),
+                                  move_time=MOVE, settle_time=SETTLE).planned_mean
+    assert 5.0 * run.planned_mean < without, (run.planned_mean, without)
 
 
 def test_a_target_no_hanging_cable_rests_in_gets_the_closest_with_its_error_predicted(resting):
@@ -191,7 +203,7 @@ def test_the_planner_node_plans_a_hanging_cable_and_the_mock_in_the_air_follows(
     from scope_ros.ros.mock_gripper_node import MockGripperNode
     from trajectory_msgs.msg import MultiDOFJointTrajectory
     start, target = resting['lift']
-    planner = make_planner(ros, step_duration=0.3, method='scope_physical', dimension=3,
+    planner = make_planner(ros, step_duration=0.2, method='scope_physical', dimension=3,
                            bend_stiffness=CABLE.bend_stiffness,
                            linear_density=CABLE.linear_density)
     mock = ros.add(MockGripperNode(context=ros.context, parameter_overrides=[

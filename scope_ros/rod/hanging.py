@@ -82,6 +82,11 @@ class HangingRod(ClampedRod):
         return self.k_s, self.k_b, self.masses, self.gravity
 
     @property
+    def node_weight(self):
+        """Return an inner node's weight, m |g| (N)."""
+        return self.linear_density * self.rest * float(np.linalg.norm(self.gravity))
+
+    @property
     def stability_unit(self):
         """
         Return the stability margin's unit (N/m): EI / L^3, or the weight's, if it is less.
@@ -92,15 +97,14 @@ class HangingRod(ClampedRod):
         nodes from that line, two to six of it). In EI / L^3 a soft cable's healthy swing would
         read as about to snap.
         """
-        weight = self.linear_density * self.rest * float(np.linalg.norm(self.gravity))
-        return min(self.bend_stiffness / self.cable_length ** 3, weight / self.cable_length)
+        return min(self.bend_stiffness / self.cable_length ** 3,
+                   self.node_weight / self.cable_length)
 
     @property
     def stability_unit_name(self):
         """Return the stability unit's name: EI/L^3, or the weight's, m g/L, where less."""
-        weight = self.linear_density * self.rest * float(np.linalg.norm(self.gravity))
-        return ('EI/L^3' if self.bend_stiffness / self.cable_length ** 3 <= weight
-                / self.cable_length else 'm g/L')
+        return ('EI/L^3' if self.bend_stiffness / self.cable_length ** 3
+                <= self.node_weight / self.cable_length else 'm g/L')
 
     @property
     def weight_ratio(self):

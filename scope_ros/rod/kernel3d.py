@@ -23,28 +23,15 @@ length: only its direction counts, so no angle has a pole), then the right gripp
 import numba
 import numpy as np
 from scope_ros.rod.banded import cholesky, free_band, shifted_cholesky, solve
+# How an equilibrium or a follow ends, and the follow's rules: the planar kernel's, shared.
+from scope_ros.rod.kernel import (CONVERGED, LOOSE, NO_DESCENT, NOT_CONVERGED, NOT_FINITE,
+                                  REFINE, RELAX, SNAP, SNAPPED)
 
 BAND = 8
 """Sub-diagonals of the free nodes' Hessian in coordinates (3 per node, two neighbours)."""
 
 COORDINATES = 12
 """Pose coordinates: each gripper's position (3) and clamped direction (3)."""
-
-CONVERGED, NOT_CONVERGED, NO_DESCENT, NOT_FINITE, SNAPPED = 0, 1, 2, 3, 4
-"""How :func:`equilibrium` ended (its first return value), as in the planar kernel."""
-
-SNAP = 10.0
-"""A followed cable whose nodes move more than this many times as far as a rigidly carried one
-would, in one small increment of the clamps, has snapped to another branch."""
-
-RELAX = 0.1
-"""A followed cable's Newton steps move no node more than this many rest lengths."""
-
-LOOSE = 1e3
-"""How much looser the force tolerance is at a followed cable's increments between poses."""
-
-REFINE = 16
-"""Finer increments an increment that moved the cable fast is followed again in."""
 
 _JIT = {'cache': True, 'nogil': True, 'fastmath': False}
 
